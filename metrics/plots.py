@@ -1,0 +1,188 @@
+"""Figures in the style of the paper: mission snapshots (Figs. 2-4) and metric curves (Figs. 5-9).
+
+Figures are built on `matplotlib.figure.Figure` directly, never through pyplot, so no GUI
+backend is ever touched and no global figure state leaks between calls; PNGs are rendered by
+Agg.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle, Rectangle
+
+# One colour per strategy across every figure, so LDRT/APF/SN read the same everywhere.
+STRATEGY_COLOURS = {"ldrt": "tab:red", "apf": "tab:blue", "sn": "tab:green"}
+_FALLBACK_COLOURS = ("tab:purple", "tab:orange", "tab:brown", "tab:pink", "tab:olive", "tab:cyan")
+DPI = 100
+
+
+def _trajectory(name: str, value) -> np.ndarray:
+    """Return `value` as float[steps+1, k, 2], or raise ValueError naming `name`."""
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim != 3 or arr.shape[2] != 2 or arr.shape[0] < 1:
+        raise ValueError(
+            f"{name} must have shape (steps+1, count, 2), got {arr.shape}"
+        )
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} contains non-finite values")
+    return arr
+
+
+def _save(fig: Figure, path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    FigureCanvasAgg(fig)
+    fig.savefig(path, format="png", dpi=DPI)
+    return path
+
+
+def strategy_colour(strategy: str, index: int = 0) -> str:
+    """The colour used for `strategy` in every figure."""
+    return STRATEGY_COLOURS.get(strategy.lower(), _FALLBACK_COLOURS[index % len(_FALLBACK_COLOURS)])
+
+
+def plot_snapshot(
+    path,
+    robot_positions,
+    target_positions,
+    sensing_radius: float,
+    arena_size: float,
+    title: str = "",
+    upto: int | None = None,
+) -> Path:
+    """Draw one mission like the paper's Figs. 2-4 and write it as a PNG at `path`.
+
+    robot_positions: float[steps+1, n, 2]; target_positions: float[steps+1, m, 2] (same
+    steps). `upto` is the number of steps drawn (50 for "after 50 s" with dt = 1); None
+    draws the whole mission. Initial robots are red hollow circles, initial targets blue
+    hollow squares, traces gray (robots solid, targets dashed), final robots red solid
+    circles with a gray sensing circle, final targets blue solid squares, labelled R0.. and
+    T0... Returns the path written.
+    """
+    robots = _trajectory("robot_positions", robot_positions)
+    targets = _trajectory("target_positions", target_positions)
+    if robots.shape[0] != targets.shape[0]:
+        raise ValueError(
+            "robot_positions and target_positions must cover the same steps, got "
+            f"{robots.shape[0]} and {targets.shape[0]} rows"
+        )
+    if not (np.isfinite(sensing_radius) and sensing_radius > 0):
+        raise ValueError(f"sensing_radius must be a positive number, got {sensing_radius!r}")
+    if not (np.isfinite(arena_size) and arena_size > 0):
+        raise ValueError(f"arena_size must be a positive number, got {arena_size!r}")
+    steps = robots.shape[0] - 1
+    if upto is None:
+        upto = steps
+    if isinstance(upto, bool) or not isinstance(upto, (int, np.integer)) or not 0 <= upto <= steps:
+        raise ValueError(f"upto must be an integer in [0, {steps}], got {upto!r}")
+    robots = robots[: upto + 1]
+    targets = targets[: upto + 1]
+
+    fig = Figure(figsize=(6.0, 6.0))
+    ax = fig.add_subplot()
+    ax.add_patch(Rectangle((0, 0), arena_size, arena_size, fill=False, edgecolor="black", lw=1))
+    label_offset = 0.015 * arena_size
+    for i in range(robots.shape[1]):
+        ax.plot(robots[:, i, 0], robots[:, i, 1], color="gray", lw=0.8, ls="-")
+    for j in range(targets.shape[1]):
+        ax.plot(targets[:, j, 0], targets[:, j, 1], color="gray", lw=0.8, ls="--")
+    ax.scatter(robots[0, :, 0], robots[0, :, 1], s=30, facecolors="none",
+               edgecolors="red", marker="o", label="robot start", zorder=3)
+    ax.scatter(targets[0, :, 0], targets[0, :, 1], s=30, facecolors="none",
+               edgecolors="blue", marker="s", label="target start", zorder=3)
+    ax.scatter(robots[-1, :, 0], robots[-1, :, 1], s=30, color="red", marker="o",
+               label="robot", zorder=4)
+    ax.scatter(targets[-1, :, 0], targets[-1, :, 1], s=30, color="blue", marker="s",
+               label="target", zorder=4)
+    for i, (x, y) in enumerate(robots[-1]):
+        ax.add_patch(Circle((x, y), sensing_radius, fill=False, edgecolor="gray", lw=0.8))
+        ax.annotate(f"R{i}", (x, y), xytext=(x + label_offset, y + label_offset), fontsize=8,
+                    color="red")
+    for j, (x, y) in enumerate(targets[-1]):
+        ax.annotate(f"T{j}", (x, y), xytext=(x + label_offset, y - 3 * label_offset),
+                    fontsize=8, color="blue")
+    ax.set_xlim(0, arena_size)
+    ax.set_ylim(0, arena_size)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    if title:
+        ax.set_title(title)
+    ax.legend(loc="upper right", fontsize=7, framealpha=0.8)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def plot_curves(
+    path,
+    x,
+    series: Mapping[str, tuple[Sequence[float], Sequence[float]]],
+    xlabel: str,
+    ylabel: str,
+    title: str,
+    paper: Mapping[str, Sequence[tuple[float, float]]] | None = None,
+) -> Path:
+    """Draw one line per strategy with its 95% CI band, like the paper's Figs. 5-9.
+
+    x: float[k]. series: {strategy: (mean[k], ci_half_width[k])}. paper: optional
+    {strategy: [(x, y), ...]}, numbers stated in the paper's text, drawn as markers labelled
+    "<STRATEGY> paper (text)". Non-numeric x (e.g. "10/20") is drawn at positions 0..k-1
+    with the values as tick labels. Returns the path written.
+    """
+    x_values = list(x) if not isinstance(x, np.ndarray) else list(x.tolist())
+    if len(x_values) == 0:
+        raise ValueError("x must hold at least one value")
+    try:
+        xs = np.asarray(x_values, dtype=float)
+        tick_labels = None
+    except (TypeError, ValueError):
+        xs = np.arange(len(x_values), dtype=float)
+        tick_labels = [str(v) for v in x_values]
+    if xs.ndim != 1:
+        raise ValueError(f"x must be one-dimensional, got shape {xs.shape}")
+    if not series:
+        raise ValueError("series must hold at least one strategy")
+
+    fig = Figure(figsize=(6.4, 4.4))
+    ax = fig.add_subplot()
+    for index, (strategy, pair) in enumerate(series.items()):
+        if not isinstance(pair, (tuple, list)) or len(pair) != 2:
+            raise ValueError(f"series[{strategy!r}] must be (mean, ci_half_width)")
+        mean = np.asarray(pair[0], dtype=float)
+        half = np.asarray(pair[1], dtype=float)
+        if mean.shape != xs.shape or half.shape != xs.shape:
+            raise ValueError(
+                f"series[{strategy!r}] mean and ci_half_width must have shape {xs.shape} "
+                f"like x, got {mean.shape} and {half.shape}"
+            )
+        if np.any(half < 0):
+            raise ValueError(f"series[{strategy!r}] ci_half_width must be >= 0")
+        colour = strategy_colour(strategy, index)
+        ax.plot(xs, mean, color=colour, marker="o", ms=3, lw=1.5, label=strategy.upper())
+        ax.fill_between(xs, mean - half, mean + half, color=colour, alpha=0.2, lw=0)
+    for index, (strategy, points) in enumerate((paper or {}).items()):
+        pts = np.asarray(points, dtype=float)
+        if pts.size == 0:
+            continue
+        if pts.ndim != 2 or pts.shape[1] != 2:
+            raise ValueError(f"paper[{strategy!r}] must be a list of (x, y) points")
+        if tick_labels is not None:
+            raise ValueError("paper points need numeric x; give x as numbers")
+        colour = strategy_colour(strategy, index)
+        ax.scatter(pts[:, 0], pts[:, 1], marker="*", s=110, color=colour,
+                   edgecolors="black", linewidths=0.6, zorder=5,
+                   label=f"{strategy.upper()} paper (text)")
+    if tick_labels is not None:
+        ax.set_xticks(xs, tick_labels)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return _save(fig, path)
