@@ -1,0 +1,145 @@
+"""The control laws: APF, LDRT and SN as one pure force function (eqs. 3-9).
+
+:func:`control_force` is the only copy of the equations. The ideal engine calls it inside
+its compiled loop for every robot; a networked robot agent calls it with what it received.
+Both pass neighbours and targets in ascending id order, so the floating-point sums are
+performed in the same order and the two engines agree bit for bit.
+
+Readings of the paper (see docs/decisions.md):
+
+* eq. 5 swaps its index sets; here robot forces sum over neighbours, target forces over
+  sensed targets;
+* eq. 8: ``beta * (d - cr)`` along the unit vector towards the neighbour, a push away that
+  is strongest when close and zero at ``cr`` (the printed inner sum is one pairwise force);
+* eq. 9 taken literally pushes the robot *away* from a sensed target (``d < sr``). The
+  default reading ``spring`` is the standard APF attraction ``alpha * d`` towards the target,
+  strongest where the target is about to leave the sensor; ``literal`` and ``sign_flipped``
+  (``alpha * (sr - d)`` towards the target) are selectable;
+* densities (eqs. 3, 4) count neighbours without the robot itself over ``pi cr^2`` and
+  sensed targets over ``pi sr^2``;
+* a robot that senses no target steers towards full speed along its search heading
+  (swarm.search), still repelled by its neighbours.
+
+The returned force is not capped: the dynamics (the broker, in the networked engine) caps it.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+LDRT, APF, SN = 0, 1, 2
+SPRING, LITERAL, SIGN_FLIPPED = 0, 1, 2
+STRATEGY_CODES = {"ldrt": LDRT, "apf": APF, "sn": SN}
+ATTRACTION_CODES = {"spring": SPRING, "literal": LITERAL, "sign_flipped": SIGN_FLIPPED}
+
+
+class ControlParams(NamedTuple):
+    """Scalars of the control law, in a form compiled code can take."""
+
+    strategy: int
+    attraction: int
+    alpha: float
+    beta: float
+    sensing_radius: float
+    comm_radius: float
+    max_speed: float
+    dt: float
+
+
+def control_params(scenario) -> ControlParams:
+    """ControlParams of a validated Scenario."""
+    return ControlParams(
+        strategy=STRATEGY_CODES[scenario.strategy],
+        attraction=ATTRACTION_CODES[scenario.attraction],
+        alpha=float(scenario.alpha),
+        beta=float(scenario.beta),
+        sensing_radius=float(scenario.sensing_radius),
+        comm_radius=float(scenario.comm_radius),
+        max_speed=float(scenario.robot_max_speed),
+        dt=float(scenario.dt),
+    )
+
+
+@njit(cache=True, inline="always")
+def density_weights(n_robots: int, n_targets: int, sensing_radius: float, comm_radius: float):
+    """LDRT weights (c_R, c_T) from the local densities (eqs. 3, 4, 6, 7)."""
+    robot_density = n_robots / (math.pi * comm_radius * comm_radius)  # eq. 3
+    target_density = n_targets / (math.pi * sensing_radius * sensing_radius)  # eq. 4
+    c_robot = robot_density / target_density if target_density != 0.0 else 1.0  # eq. 6
+    c_target = target_density / robot_density if robot_density != 0.0 else 1.0  # eq. 7
+    return c_robot, c_target
+
+
+@njit(cache=True)
+def control_force(own_pos, own_vel, nbr_pos, nbr_mask, tgt_pos, tgt_mask, search_heading, p):
+    """Force (fx, fy) on one robot from its known neighbours and sensed targets.
+
+    own_pos, own_vel: float[2]; nbr_pos: float[k, 2] with nbr_mask: bool[k] (which rows are
+    neighbours); tgt_pos: float[l, 2] with tgt_mask: bool[l] (which rows are sensed targets);
+    search_heading: radians, used only when no target is sensed; p: ControlParams.
+    """
+    if p.strategy == SN:
+        return 0.0, 0.0
+    # Repulsion from neighbour robots (eq. 8): beta * (d - cr) * (q_j - q_i) / d.
+    rep_x = 0.0
+    rep_y = 0.0
+    n_robots = 0
+    for j in range(nbr_pos.shape[0]):
+        if not nbr_mask[j]:
+            continue
+        n_robots += 1
+        dx = nbr_pos[j, 0] - own_pos[0]
+        dy = nbr_pos[j, 1] - own_pos[1]
+        d = math.sqrt(dx * dx + dy * dy)
+        if d > 0.0:  # coincident robots: no defined direction, no force
+            f = p.beta * (d - p.comm_radius) / d
+            rep_x += f * dx
+            rep_y += f * dy
+    # Attraction to sensed targets (eq. 9, in the selected reading).
+    att_x = 0.0
+    att_y = 0.0
+    n_targets = 0
+    for l in range(tgt_pos.shape[0]):
+        if not tgt_mask[l]:
+            continue
+        n_targets += 1
+        dx = tgt_pos[l, 0] - own_pos[0]
+        dy = tgt_pos[l, 1] - own_pos[1]
+        if p.attraction == SPRING:
+            f = p.alpha  # alpha * d along the unit vector = alpha * (s_l - q_i)
+        else:
+            d = math.sqrt(dx * dx + dy * dy)
+            if d == 0.0:
+                continue
+            if p.attraction == LITERAL:
+                f = p.alpha * (d - p.sensing_radius) / d
+            else:
+                f = p.alpha * (p.sensing_radius - d) / d
+        att_x += f * dx
+        att_y += f * dy
+    if p.strategy == LDRT:
+        c_robot, c_target = density_weights(n_robots, n_targets, p.sensing_radius, p.comm_radius)
+    else:  # APF: fixed weight 1
+        c_robot, c_target = 1.0, 1.0
+    if n_targets == 0:
+        # Random search: steer towards full speed along the search heading.
+        want_x = p.max_speed * math.cos(search_heading)
+        want_y = p.max_speed * math.sin(search_heading)
+        return (c_robot * rep_x + (want_x - own_vel[0]) / p.dt,
+                c_robot * rep_y + (want_y - own_vel[1]) / p.dt)
+    return c_robot * rep_x + c_target * att_x, c_robot * rep_y + c_target * att_y  # eq. 5
+
+
+def control_force_py(own_pos, own_vel, nbr_pos, tgt_pos, search_heading: float, p: ControlParams):
+    """Convenience wrapper for callers holding plain lists of neighbours and targets (all valid)."""
+    nbr = np.asarray(nbr_pos, dtype=np.float64).reshape(-1, 2)
+    tgt = np.asarray(tgt_pos, dtype=np.float64).reshape(-1, 2)
+    return control_force(
+        np.asarray(own_pos, dtype=np.float64), np.asarray(own_vel, dtype=np.float64),
+        nbr, np.ones(len(nbr), dtype=np.bool_), tgt, np.ones(len(tgt), dtype=np.bool_),
+        float(search_heading), p,
+    )

@@ -1,0 +1,169 @@
+"""Typed scenario configuration, validated once at the edge.
+
+Everything the core needs to run a mission is in a :class:`Scenario`. It is built from
+command-line flags or a TOML/JSON mapping (:func:`scenario_from_dict`), checked by
+:func:`validate`, and from then on trusted: the engines never parse strings. Where the
+paper is silent or ambiguous the default is documented in ``docs/decisions.md``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Literal
+
+import msgspec
+
+STRATEGIES = ("ldrt", "apf", "sn")
+ATTRACTIONS = ("spring", "literal", "sign_flipped")
+DYNAMICS = ("point_mass", "unicycle")
+TARGET_SPEEDS = ("fixed", "uniform")
+MAX_SEED = 2**63 - 1
+MAX_ENTITIES = 100_000
+
+
+class ConfigError(ValueError):
+    """A configuration value is out of range; the message is one line for the user."""
+
+
+class GilbertElliott(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    """Two-state bursty loss per directed link (good/bad), one transition per tick."""
+
+    p_good_to_bad: float = 0.05
+    p_bad_to_good: float = 0.25
+    loss_good: float = 0.0
+    loss_bad: float = 1.0
+
+
+class NetworkModel(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    """What the network does to request/response messages (both engines apply it)."""
+
+    loss: float = 0.0  # independent loss probability per delivered message
+    burst: GilbertElliott | None = None  # bursty loss; when set it replaces `loss`
+    latency: float = 0.0  # simulated seconds per message
+    jitter: float = 0.0  # extra latency, uniform in [0, jitter), per message
+    decision_time: float = 0.5  # seconds after tick start when robots compute their force
+
+    @property
+    def is_perfect(self) -> bool:
+        """True when no message can be lost or late: the paper's ideal network."""
+        return (
+            self.burst is None
+            and self.loss == 0.0
+            and 2.0 * (self.latency + self.jitter) <= self.decision_time
+        )
+
+
+class Scenario(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    """One mission configuration (the paper's defaults unless stated)."""
+
+    robots: int = 6
+    targets: int = 6
+    strategy: Literal["ldrt", "apf", "sn"] = "ldrt"
+    sensing_radius: float = 15.0  # sr; not stated for Figs. 5-8, inferred from SN numbers
+    comm_radius: float = 30.0  # cr; middle of Fig. 9's range, cr = 2 sr as in all its groups
+    arena_size: float = 100.0  # square arena [0, size]^2
+    robot_max_speed: float = 3.0
+    target_max_speed: float = 2.0
+    target_speed: Literal["fixed", "uniform"] = "fixed"
+    dt: float = 1.0
+    duration: float = 1000.0
+    alpha: float = 1.0  # attraction gain (eq. 9)
+    beta: float = 1.0  # repulsion gain (eq. 8)
+    attraction: Literal["spring", "literal", "sign_flipped"] = "spring"
+    dynamics: Literal["point_mass", "unicycle"] = "point_mass"
+    max_turn_rate: float = math.pi  # rad/s, unicycle only
+    search_leg: float = 10.0  # seconds a random-search heading is kept
+    seed: int = 0
+    trials: int = 1
+    network: NetworkModel = NetworkModel()
+
+    @property
+    def steps(self) -> int:
+        """Number of control ticks in the mission."""
+        return int(round(self.duration / self.dt))
+
+    @property
+    def search_leg_steps(self) -> int:
+        """Ticks per random-search heading."""
+        return max(1, int(round(self.search_leg / self.dt)))
+
+    @property
+    def search_legs(self) -> int:
+        """Length of each robot's search-heading table."""
+        return self.steps // self.search_leg_steps + 1
+
+    def replace(self, **changes: Any) -> "Scenario":
+        """A validated copy with some fields changed."""
+        return validate(msgspec.structs.replace(self, **changes))
+
+
+def _check(ok: bool, message: str) -> None:
+    if not ok:
+        raise ConfigError(message)
+
+
+def _finite(name: str, value: float) -> None:
+    _check(isinstance(value, (int, float)) and math.isfinite(value), f"{name} must be a finite number, got {value!r}")
+
+
+def _probability(name: str, value: float) -> None:
+    _finite(name, value)
+    _check(0.0 <= value <= 1.0, f"{name} must be a probability in [0, 1], got {value}")
+
+
+def validate(s: Scenario) -> Scenario:
+    """Check every value; raise ConfigError naming the field and what is allowed."""
+    _check(1 <= s.robots <= MAX_ENTITIES, f"robots must be an integer in [1, {MAX_ENTITIES}], got {s.robots}")
+    _check(1 <= s.targets <= MAX_ENTITIES, f"targets must be an integer in [1, {MAX_ENTITIES}], got {s.targets}")
+    _check(s.strategy in STRATEGIES, f"strategy must be one of {', '.join(STRATEGIES)}, got {s.strategy!r}")
+    _check(s.attraction in ATTRACTIONS, f"attraction must be one of {', '.join(ATTRACTIONS)}, got {s.attraction!r}")
+    _check(s.dynamics in DYNAMICS, f"dynamics must be one of {', '.join(DYNAMICS)}, got {s.dynamics!r}")
+    _check(s.target_speed in TARGET_SPEEDS, f"target_speed must be one of {', '.join(TARGET_SPEEDS)}, got {s.target_speed!r}")
+    for name in ("arena_size", "sensing_radius", "comm_radius", "robot_max_speed", "dt", "duration",
+                 "max_turn_rate", "search_leg"):
+        value = getattr(s, name)
+        _finite(name, value)
+        _check(value > 0, f"{name} must be > 0, got {value}")
+    diagonal = s.arena_size * math.sqrt(2.0)
+    for name in ("sensing_radius", "comm_radius"):
+        value = getattr(s, name)
+        _check(value <= diagonal, f"{name} must be at most the arena diagonal {diagonal:.4g} m, got {value}")
+    _finite("target_max_speed", s.target_max_speed)
+    _check(s.target_max_speed >= 0, f"target_max_speed must be >= 0, got {s.target_max_speed}")
+    _check(s.target_max_speed * s.dt <= s.arena_size,
+           f"target_max_speed * dt must be at most arena_size ({s.arena_size}), got {s.target_max_speed * s.dt}")
+    for name in ("alpha", "beta"):
+        value = getattr(s, name)
+        _finite(name, value)
+        _check(value >= 0, f"{name} must be >= 0, got {value}")
+    _check(1 <= s.steps <= 10_000_000, f"duration / dt must give between 1 and 10^7 steps, got {s.steps}")
+    _check(abs(s.steps * s.dt - s.duration) <= 1e-9 * s.duration,
+           f"duration ({s.duration}) must be a whole multiple of dt ({s.dt})")
+    _check(0 <= s.seed <= MAX_SEED, f"seed must be an integer in [0, 2^63-1], got {s.seed}")
+    _check(1 <= s.trials <= 1_000_000, f"trials must be an integer in [1, 10^6], got {s.trials}")
+    net = s.network
+    _probability("network.loss", net.loss)
+    for name in ("latency", "jitter", "decision_time"):
+        value = getattr(net, name)
+        _finite(f"network.{name}", value)
+        _check(value >= 0, f"network.{name} must be >= 0, got {value}")
+    _check(0 < net.decision_time <= s.dt,
+           f"network.decision_time must be in (0, dt={s.dt}], got {net.decision_time}")
+    if net.burst is not None:
+        for name in ("p_good_to_bad", "p_bad_to_good", "loss_good", "loss_bad"):
+            _probability(f"network.burst.{name}", getattr(net.burst, name))
+    return s
+
+
+def scenario_from_dict(data: dict[str, Any]) -> Scenario:
+    """Build and validate a Scenario from a plain mapping (TOML/JSON); ConfigError on any problem."""
+    try:
+        scenario = msgspec.convert(data, Scenario, strict=False)
+    except msgspec.ValidationError as exc:
+        raise ConfigError(f"invalid configuration: {exc}") from None
+    return validate(scenario)
+
+
+def scenario_to_dict(s: Scenario) -> dict[str, Any]:
+    """Plain mapping of a Scenario (saved next to every run's results)."""
+    return msgspec.to_builtins(s)
