@@ -9,7 +9,7 @@ paper is silent or ambiguous the default is documented in ``docs/decisions.md``.
 from __future__ import annotations
 
 import math
-from typing import Any, Literal
+from typing import Any
 
 import msgspec
 
@@ -58,19 +58,21 @@ class Scenario(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
 
     robots: int = 6
     targets: int = 6
-    strategy: Literal["ldrt", "apf", "sn"] = "ldrt"
+    strategy: str = "ldrt"  # one of STRATEGIES
     sensing_radius: float = 15.0  # sr; not stated for Figs. 5-8, inferred from SN numbers
     comm_radius: float = 30.0  # cr; middle of Fig. 9's range, cr = 2 sr as in all its groups
     arena_size: float = 100.0  # square arena [0, size]^2
     robot_max_speed: float = 3.0
     target_max_speed: float = 2.0
-    target_speed: Literal["fixed", "uniform"] = "fixed"
+    target_speed: str = "fixed"  # one of TARGET_SPEEDS
     dt: float = 1.0
     duration: float = 1000.0
-    alpha: float = 1.0  # attraction gain (eq. 9)
-    beta: float = 1.0  # repulsion gain (eq. 8)
-    attraction: Literal["spring", "literal", "sign_flipped"] = "spring"
-    dynamics: Literal["point_mass", "unicycle"] = "point_mass"
+    # Gains (eqs. 8-9), not given by the paper: each pairwise force reaches the force cap
+    # F_max = v_max / dt at the far edge of its range (alpha * sr = beta * cr = 3).
+    alpha: float = 0.2
+    beta: float = 0.1
+    attraction: str = "spring"  # one of ATTRACTIONS (reading of eq. 9)
+    dynamics: str = "point_mass"  # one of DYNAMICS
     max_turn_rate: float = math.pi  # rad/s, unicycle only
     search_leg: float = 10.0  # seconds a random-search heading is kept
     seed: int = 0
