@@ -3,6 +3,8 @@
 ``python tests/zenoh_probe.py router ENDPOINT`` listens as a router and answers every
 ``probe/ping/N`` with ``probe/pong/N``; ``python tests/zenoh_probe.py client ENDPOINT`` connects
 and, for each stdin line ``send N``, publishes ``probe/ping/N``, printing ``got N`` for each pong.
+Both declare a liveliness token ``probe/alive/ROLE`` and print ``alive KEY T`` / ``gone KEY T``
+(T: ``time.monotonic()``, comparable across processes on one machine) as tokens come and go.
 Both print ``ready`` once their session is open, ``error: ...`` (exit 1) if it cannot open,
 and exit cleanly, closing the session, when stdin reaches end of file (so they never outlive
 the test that drives them). ``--config FILE`` merges a Zenoh JSON5 file first.
@@ -27,6 +29,7 @@ class ProbeProcess:
     def __init__(self, process: subprocess.Popen):
         self.process = process
         self.lines: list[str] = []
+        self._returned: set[int] = set()
         self._queue: queue.Queue[str | None] = queue.Queue()
         threading.Thread(target=self._pump, daemon=True).start()
 
@@ -36,7 +39,12 @@ class ProbeProcess:
         self._queue.put(None)
 
     def expect(self, prefix: str, timeout: float) -> str:
-        """Wait up to ``timeout`` s for a line starting with ``prefix``; return it."""
+        """Return the first line starting with ``prefix`` not returned before, waiting up to
+        ``timeout`` s for it (lines printed earlier, while waiting for others, count)."""
+        for index, line in enumerate(self.lines):
+            if index not in self._returned and line.startswith(prefix):
+                self._returned.add(index)
+                return line
         deadline = time.monotonic() + timeout
         while (left := deadline - time.monotonic()) > 0:
             try:
@@ -48,8 +56,22 @@ class ProbeProcess:
                                      f"{prefix!r}; output: {self.lines}")
             self.lines.append(line)
             if line.startswith(prefix):
+                self._returned.add(len(self.lines) - 1)
                 return line
         raise AssertionError(f"no line {prefix!r} within {timeout} s; output: {self.lines}")
+
+    def forget(self) -> None:
+        """Treat every line printed so far as seen: later expects look at new lines only."""
+        while True:
+            try:
+                line = self._queue.get_nowait()
+            except queue.Empty:
+                break
+            if line is None:
+                self._queue.put(None)  # keep the end-of-output marker for expect()
+                break
+            self.lines.append(line)
+        self._returned.update(range(len(self.lines)))
 
     def drain(self, window: float) -> list[str]:
         """Collect the lines printed during the next ``window`` seconds (absence checks)."""
@@ -103,6 +125,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("role", choices=["router", "client"])
     parser.add_argument("endpoint")
     parser.add_argument("--config")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=JSON",
+                        help="insert one Zenoh config value, e.g. transport/link/tx/lease=2000")
     parser.add_argument("--timeout-ms", type=int, default=5000,
                         help="client: give up connecting after this long")
     args = parser.parse_args(argv)
@@ -113,11 +137,22 @@ def main(argv: list[str] | None = None) -> int:
             print(line, flush=True)
 
     try:
-        session = zenoh.open(_config(args.role, args.endpoint, args.config, args.timeout_ms))
+        config = _config(args.role, args.endpoint, args.config, args.timeout_ms)
+        for item in args.set:
+            key, _, value = item.partition("=")
+            config.insert_json5(key, value)
+        session = zenoh.open(config)
     except Exception as exc:  # zenoh raises ZError; report it in one line
         say(f"error: {exc}".replace("\n", " "))
         return 1
+    def on_liveliness(sample: zenoh.Sample) -> None:
+        state = "alive" if sample.kind == zenoh.SampleKind.PUT else "gone"
+        say(f"{state} {sample.key_expr} {time.monotonic():.6f}")
+
     try:
+        token = session.liveliness().declare_token(f"probe/alive/{args.role}")
+        watcher = session.liveliness().declare_subscriber("probe/alive/*", on_liveliness,
+                                                          history=True)
         if args.role == "router":
             def echo(sample: zenoh.Sample) -> None:
                 number = str(sample.key_expr).rsplit("/", 1)[-1]
@@ -138,6 +173,8 @@ def main(argv: list[str] | None = None) -> int:
                     session.put(f"probe/ping/{words[1]}", words[1].encode(),
                                 congestion_control=zenoh.CongestionControl.BLOCK)
         subscriber.undeclare()
+        watcher.undeclare()
+        token.undeclare()
     finally:
         session.close()
     return 0
