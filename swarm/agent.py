@@ -1,0 +1,385 @@
+"""Robot agents: one asyncio task per robot, several robots per process if wanted.
+
+A :class:`RobotAgent` is what one robot does in the paper's LDRT loop, and nothing more: it
+receives its pose and sensed targets, sends a request with its coordinates, answers the
+requests it hears, and at its decision point computes its force with
+``swarm.control.control_force`` (the same compiled function the ideal engine calls, with
+neighbours and targets in ascending id order so the float sums match bit for bit) and sends
+it as a command. It never moves itself: the broker applies the dynamics.
+
+An :class:`AgentNode` is one process's Zenoh client session carrying one or more robots: it
+joins the broker (handshake in docs/protocol.md), hands each robot its share of every batch
+the broker sends, and batches what its robots send back (one message per step, whatever the
+number of robots). It stops when the broker says End, when the broker's liveliness token
+disappears (its process died), or when cancelled; every session and subscriber is closed on
+the way out.
+
+Decision point: with the virtual clock the broker delivers exactly the responses that arrive
+in time, so a robot decides as soon as they are in; with the wall clock a robot decides on its
+own timer, ``decision_time / time_scale`` wall seconds after its sensing arrived, with
+whatever responses came by then.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import os
+import secrets
+import signal
+import sys
+from typing import Any, Callable
+
+import numpy as np
+import zenoh
+
+from swarm import wire
+from swarm.control import control_force, control_params
+from swarm.search import search_headings
+from world.config import Scenario
+from world.transport import (DATA, GONE, Inbox, Subscriptions, TransportError, client_config,
+                             declare_reliable_publisher, open_session)
+
+_NO_ROWS = np.zeros((0, 2))
+_NO_MASK = np.zeros(0, dtype=np.bool_)
+
+
+class AgentError(RuntimeError):
+    """The agent cannot go on (rejected, broker gone, no answer to Join)."""
+
+
+class RobotAgent:
+    """One robot's reactions to what the broker delivers (pure apart from its own state)."""
+
+    def __init__(self, robot: int, scenario: Scenario) -> None:
+        self.robot = robot
+        self.s = scenario
+        self.params = control_params(scenario)
+        self._trial: int | None = None
+        self._table = np.zeros(0)
+        self._sensing: wire.RobotSensing | None = None
+        self._tick = -1
+        self._heard: dict[int, tuple[float, float]] = {}
+        self.decided = True
+
+    def on_sensing(self, trial: int, tick: int, sensing: wire.RobotSensing) -> wire.Request:
+        """A tick begins: remember pose and targets, broadcast a request with our coordinates."""
+        if trial != self._trial:
+            self._trial = trial
+            self._table = search_headings(self.s.seed, trial, self.robot, self.s.search_legs)
+        self._sensing = sensing
+        self._tick = tick
+        self._heard = {}
+        self.decided = False
+        return wire.Request(robot=self.robot, x=sensing.x, y=sensing.y)
+
+    def on_requests(self, heard: wire.Heard) -> wire.Response:
+        """Answer every request heard, with our coordinates (LDRT: "respond their current
+        coordinates")."""
+        sensing = self._sensing
+        return wire.Response(robot=self.robot, x=sensing.x, y=sensing.y, to=list(heard.senders))
+
+    def on_responses(self, heard: wire.Heard) -> None:
+        """Keep the neighbours' coordinates that arrived (before deciding)."""
+        if self.decided:
+            return  # wall clock: arrived after our decision point
+        for sender, x, y in zip(heard.senders, heard.x, heard.y):
+            self._heard[sender] = (x, y)
+
+    def decide(self) -> wire.Command:
+        """The force from the known neighbours and sensed targets (eqs. 3-9), as a command."""
+        sensing = self._sensing
+        self.decided = True
+        if self._heard:
+            ids = sorted(self._heard)
+            nbr = np.array([self._heard[j] for j in ids], dtype=np.float64)
+            nbr_mask = np.ones(len(ids), dtype=np.bool_)
+        else:
+            nbr, nbr_mask = _NO_ROWS, _NO_MASK
+        if sensing.target_ids:
+            tgt = np.empty((len(sensing.target_ids), 2))
+            tgt[:, 0] = sensing.target_x
+            tgt[:, 1] = sensing.target_y
+            order = np.argsort(sensing.target_ids, kind="stable")  # ascending ids (normally already)
+            tgt = tgt[order]
+            tgt_mask = np.ones(len(order), dtype=np.bool_)
+        else:
+            tgt, tgt_mask = _NO_ROWS, _NO_MASK
+        heading = float(self._table[min(self._tick // self.s.search_leg_steps, len(self._table) - 1)])
+        fx, fy = control_force(np.array([sensing.x, sensing.y]), np.array([sensing.vx, sensing.vy]),
+                               nbr, nbr_mask, tgt, tgt_mask, heading, self.params)
+        return wire.Command(robot=self.robot, fx=float(fx), fy=float(fy))
+
+
+class AgentNode:
+    """One Zenoh session driving ``robots``: join, then one task per robot until End."""
+
+    def __init__(self, session: zenoh.Session, run: str, robots: list[int], *,
+                 node: str | None = None, join_timeout: float = 30.0,
+                 log: Callable[[str], None] | None = None) -> None:
+        if not robots:
+            raise ValueError("an agent node needs at least one robot id")
+        self.session = session
+        self.run_id = run
+        self.robots = sorted(set(robots))
+        self.node = node or f"n{os.getpid()}x{secrets.token_hex(3)}"
+        self.join_timeout = float(join_timeout)
+        self.log = log or (lambda line: print(line, file=sys.stderr, flush=True))
+        self.welcome: wire.Welcome | None = None
+        self.invalid = 0
+        self.end_reason: str | None = None
+        self._pending: dict[tuple[type, int, int], list[Any]] = {}
+        self._flush_scheduled = False
+
+    async def run(self) -> str:
+        """Join and drive the robots until the mission ends; return End's reason ("done")."""
+        loop = asyncio.get_running_loop()
+        inbox = Inbox(loop)
+        subs = Subscriptions(self.session, inbox)
+        self._up = declare_reliable_publisher(self.session, wire.up_key(self.run_id, self.node))
+        join_publisher = declare_reliable_publisher(self.session, wire.join_key(self.run_id))
+        try:
+            subs.subscribe(wire.down_key(self.run_id, self.node))
+            subs.watch_liveliness(wire.broker_token_key(self.run_id))
+            subs.declare_token(wire.node_token_key(self.run_id, self.node))
+            await self._join(inbox, join_publisher)
+            join_publisher.undeclare()
+            scenario = self.welcome.scenario
+            wall = self.welcome.clock == "wall"
+            decision_delay = scenario.network.decision_time / self.welcome.time_scale
+            queues = {r: asyncio.Queue() for r in self.robots}
+            agents = {r: RobotAgent(r, scenario) for r in self.robots}
+            async with asyncio.TaskGroup() as group:
+                robot_tasks = [group.create_task(self._drive(agents[r], queues[r], wall, decision_delay),
+                                                 name=f"robot-{r}") for r in self.robots]
+                try:
+                    await self._dispatch(inbox, queues)
+                finally:
+                    for task in robot_tasks:
+                        task.cancel()
+            self._flush()
+            return self.end_reason or "done"
+        finally:
+            try:
+                self._up.put(wire.encode(wire.Leave(node=self.node)))
+            except zenoh.ZError:
+                pass
+            subs.close()
+            for publisher in (self._up, join_publisher):
+                try:
+                    publisher.undeclare()
+                except zenoh.ZError:
+                    pass
+
+    async def _join(self, inbox: Inbox, join_publisher: Any) -> None:
+        """Send Join until Welcome (or Reject) comes; the first copy may race the broker."""
+        join = wire.encode(wire.Join(schema=wire.SCHEMA_VERSION, node=self.node, robots=self.robots))
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + self.join_timeout
+        while self.welcome is None:
+            if loop.time() >= deadline:
+                raise AgentError(f"no answer from a broker on run {self.run_id!r} within "
+                                 f"{self.join_timeout:g} s (robots {self.robots})")
+            join_publisher.put(join)
+            try:
+                async with asyncio.timeout(min(0.25, max(0.0, deadline - loop.time()))):
+                    while self.welcome is None:
+                        msg = self._decode(await inbox.get(), before_welcome=True)
+                        if type(msg) is wire.Reject:
+                            raise AgentError(f"broker rejected node {self.node}: {msg.reason}")
+                        if type(msg) is wire.Welcome and msg.node == self.node:
+                            if sorted(msg.robots) != self.robots:
+                                raise AgentError(f"broker welcomed robots {msg.robots}, "
+                                                 f"asked for {self.robots}")
+                            self.welcome = msg
+            except TimeoutError:
+                continue
+
+    def _decode(self, item: tuple[str, str, bytes], before_welcome: bool = False) -> Any:
+        kind, key, payload = item
+        if kind == GONE:
+            if self.welcome is not None or not before_welcome:
+                raise AgentError("the broker is gone (its liveliness token vanished)")
+            return None
+        if kind != DATA:
+            return None
+        try:
+            return wire.decode_down(payload)
+        except wire.DecodeErrors as exc:
+            self.invalid += 1
+            self.log(f"agent {self.node}: dropped an invalid message ({exc})")
+            return None
+
+    async def _dispatch(self, inbox: Inbox, queues: dict[int, asyncio.Queue]) -> None:
+        """Split each batch from the broker among the robots it concerns, until End."""
+        while True:
+            item = inbox.get_nowait()
+            if item is None:
+                item = await inbox.get()
+            msg = self._decode(item)
+            t = type(msg)
+            if t is wire.Sensing:
+                for entry in msg.robots:
+                    self._route(queues, entry.robot, (t, msg.trial, msg.tick, entry))
+            elif t is wire.RequestDelivery or t is wire.ResponseDelivery:
+                for entry in msg.robots:
+                    self._route(queues, entry.robot, (t, msg.trial, msg.tick, entry))
+            elif t is wire.End:
+                self.end_reason = msg.reason
+                return
+            # Welcome repeated (we sent Join more than once), Reject for an impostor: ignore.
+
+    def _route(self, queues: dict[int, asyncio.Queue], robot: int, item: tuple) -> None:
+        queue = queues.get(robot)
+        if queue is None:
+            self.invalid += 1
+            self.log(f"agent {self.node}: broker sent data for robot {robot}, not ours")
+            return
+        queue.put_nowait(item)
+
+    async def _drive(self, agent: RobotAgent, queue: asyncio.Queue, wall: bool,
+                     decision_delay: float) -> None:
+        """One robot's loop: react to each delivery; decide at its decision point."""
+        loop = asyncio.get_running_loop()
+        decide_at: float | None = None
+        trial = tick = -1
+        while True:
+            if decide_at is None:
+                item = await queue.get()
+            else:
+                try:
+                    async with asyncio.timeout_at(decide_at):
+                        item = await queue.get()
+                except TimeoutError:
+                    decide_at = None
+                    self.send(wire.Commands, trial, tick, agent.decide())
+                    continue
+            kind, msg_trial, msg_tick, entry = item
+            if kind is wire.Sensing:
+                if wall and not agent.decided:  # the previous tick ended before our timer
+                    agent.decided = True
+                trial, tick = msg_trial, msg_tick
+                self.send(wire.Requests, trial, tick, agent.on_sensing(trial, tick, entry))
+                if wall:
+                    decide_at = loop.time() + decision_delay
+            elif (msg_trial, msg_tick) != (trial, tick):
+                continue  # wall clock: a delivery from a tick already over
+            elif kind is wire.RequestDelivery:
+                self.send(wire.Responses, trial, tick, agent.on_requests(entry))
+            else:
+                agent.on_responses(entry)
+                if not wall:  # virtual clock: this is everything that arrived in time
+                    self.send(wire.Commands, trial, tick, agent.decide())
+
+    def send(self, kind: type, trial: int, tick: int, entry: Any) -> None:
+        """Queue one robot's entry; entries queued in the same loop turn leave as one message."""
+        self._pending.setdefault((kind, trial, tick), []).append(entry)
+        if not self._flush_scheduled:
+            self._flush_scheduled = True
+            asyncio.get_running_loop().call_soon(self._flush)
+
+    def _flush(self) -> None:
+        self._flush_scheduled = False
+        pending, self._pending = self._pending, {}
+        for (kind, trial, tick), entries in pending.items():
+            if kind is wire.Requests:
+                msg = wire.Requests(trial=trial, tick=tick, requests=entries)
+            elif kind is wire.Responses:
+                msg = wire.Responses(trial=trial, tick=tick, responses=entries)
+            else:
+                msg = wire.Commands(trial=trial, tick=tick, commands=entries)
+            self._up.put(wire.encode(msg))
+
+
+# --- command line: python launch.py agent --connect tcp/HOST:PORT --ids 0-2 ----------------
+
+
+def parse_ids(text: str) -> list[int]:
+    """'0-2,5' -> [0, 1, 2, 5]; ValueError with a one-line message if malformed."""
+    ids: list[int] = []
+    for part in text.split(","):
+        part = part.strip()
+        lo, sep, hi = part.partition("-")
+        try:
+            first = int(lo)
+            last = int(hi) if sep else first
+        except ValueError:
+            raise ValueError(f"--ids takes ids and ranges like 0-2,5, got {text!r}") from None
+        if first < 0 or last < first:
+            raise ValueError(f"--ids ranges must be non-negative and ascending, got {part!r}")
+        ids.extend(range(first, last + 1))
+    if len(set(ids)) != len(ids):
+        raise ValueError(f"--ids lists a robot twice: {text!r}")
+    return ids
+
+
+def _parser() -> argparse.ArgumentParser:
+    from launch import OneLineParser  # the project's one-line-error parser
+
+    p = OneLineParser(prog="launch.py agent",
+                      description="Run robot agents that join a broker and take everything else from it.")
+    p.add_argument("--connect", action="append", required=True, metavar="ENDPOINT",
+                   help="broker endpoint, e.g. tcp/127.0.0.1:7447 (repeatable)")
+    p.add_argument("--ids", required=True, help="robot ids to drive, e.g. 0-2,5")
+    p.add_argument("--run-id", default="default", help="run id of the broker (default 'default')")
+    p.add_argument("--node", help="name of this agent node (default: generated)")
+    p.add_argument("--join-timeout", type=float, default=30.0, help="seconds to wait for the broker")
+    p.add_argument("--connect-timeout", type=float, default=5.0, help="seconds to reach the endpoint")
+    p.add_argument("--zenoh-config", help="Zenoh JSON5 config file to start from (TLS, auth, ...)")
+    p.add_argument("--exit-with-parent", action="store_true", help=argparse.SUPPRESS)
+    return p
+
+
+def main(argv: list[str]) -> int:
+    """``launch.py agent``: exit 0 after End("done"), 1 on a run error, 2 on bad flags."""
+    args = _parser().parse_args(argv)
+    try:
+        ids = parse_ids(args.ids)
+    except ValueError as exc:
+        print(f"launch.py agent: error: {exc}", file=sys.stderr)
+        return 2
+    if args.node is not None and not _valid_name(args.node):
+        print(f"launch.py agent: error: --node must match {wire.NAME_PATTERN}, got {args.node!r}",
+              file=sys.stderr)
+        return 2
+    if not _valid_name(args.run_id):
+        print(f"launch.py agent: error: --run-id must match {wire.NAME_PATTERN}, got {args.run_id!r}",
+              file=sys.stderr)
+        return 2
+    if args.exit_with_parent:
+        from world.networked import die_with_parent
+        die_with_parent()
+    return asyncio.run(_agent_main(args, ids))
+
+
+def _valid_name(name: str) -> bool:
+    import re
+    return re.fullmatch(wire.NAME_PATTERN[1:-1], name) is not None
+
+
+async def _agent_main(args: argparse.Namespace, ids: list[int]) -> int:
+    loop = asyncio.get_running_loop()
+    main_task = asyncio.current_task()
+    loop.add_signal_handler(signal.SIGTERM, main_task.cancel)
+    try:
+        config = client_config(args.connect, timeout_ms=int(args.connect_timeout * 1000),
+                               config_file=args.zenoh_config)
+        session = await asyncio.to_thread(open_session, config)
+    except (TransportError, zenoh.ZError) as exc:
+        print(f"launch.py agent: error: cannot connect to {', '.join(args.connect)}: {exc}",
+              file=sys.stderr)
+        return 1
+    try:
+        node = AgentNode(session, args.run_id, ids, node=args.node, join_timeout=args.join_timeout)
+        reason = await node.run()
+    except AgentError as exc:
+        print(f"launch.py agent: error: {exc}", file=sys.stderr)
+        return 1
+    except asyncio.CancelledError:
+        return 130
+    finally:
+        session.close()
+    if reason != "done":
+        print(f"launch.py agent: mission aborted by the broker: {reason}", file=sys.stderr)
+        return 1
+    return 0
