@@ -19,7 +19,12 @@ from pathlib import Path
 
 # Subcommands: name -> (module with main(argv) -> int, one-line help). Imported lazily so a
 # mission does not pay for the others' imports.
-COMMANDS: dict[str, tuple[str, str]] = {}
+COMMANDS: dict[str, tuple[str, str]] = {
+    "broker": ("world.broker", "run the world broker for agents that connect to it"),
+    "agent": ("swarm.agent", "run robot agents that join a broker"),
+    "schema": ("swarm.wire", "print the JSON Schema of the broker/agent wire messages"),
+    "reproduce": ("metrics.reproduce", "run the paper's five experiment sets, figures and REPRODUCTION.md"),
+}
 
 DECISIONS = """\
 readings of the paper (docs/decisions.md has the reasons):
@@ -81,7 +86,9 @@ def mission_parser() -> OneLineParser:
     add("--robots", type=int, help="number of robots n (default 6)")
     add("--targets", type=int, help="number of targets m (default 6)")
     add("--strategy", choices=STRATEGIES, help="control law (default ldrt)")
-    add("--engine", choices=["ideal"], default="ideal", help="ideal: synchronous, vectorised (default)")
+    add("--engine", choices=["networked", "ideal"], default="networked",
+        help="networked (default): a broker and one asyncio agent per robot as processes over Zenoh; "
+             "ideal: synchronous, vectorised")
     add("--seed", type=int, help="scenario seed (default 0)")
     add("--trials", type=int, help="independent trials (default 1)")
     add("--duration", type=float, help="mission length in seconds (default 1000)")
@@ -104,6 +111,13 @@ def mission_parser() -> OneLineParser:
     add("--latency", type=float, help="message latency in simulated seconds (default 0)")
     add("--jitter", type=float, help="extra latency uniform in [0, JITTER) s (default 0)")
     add("--decision-time", type=float, help="when robots decide, s after tick start (default 0.5)")
+    add("--clock", choices=["virtual", "wall"], default="virtual",
+        help="networked: virtual (default; deterministic, simulated time) or wall (real timers, "
+             "time scaled; NOT deterministic)")
+    add("--time-scale", type=float, default=1.0,
+        help="wall clock: simulated seconds per wall second (default 1)")
+    add("--agents-per-process", type=int, default=1,
+        help="networked: robots driven by each agent process (default 1)")
     add("--out", type=Path, help="results folder (default a new folder under runs/)")
     add("--json", action="store_true", help="print the summary as one JSON object on the last line")
     add("--no-progress", action="store_true", help="no progress bar")
@@ -179,10 +193,39 @@ def run_mission(argv: list[str]) -> int:
     from world.mission import run_ideal_mission
 
     out = args.out if args.out is not None else new_run_dir("runs", f"{scenario.strategy}-{args.engine}")
+    if args.engine == "networked":
+        clock, time_scale = networked_options(args)
+        import asyncio
+
+        from world.networked import NetworkedError, run_networked_mission
+        try:
+            summary = asyncio.run(run_networked_mission(
+                scenario, Path(out), clock=clock, time_scale=time_scale,
+                agents_per_process=args.agents_per_process, progress=not args.no_progress,
+                picture=not args.no_snapshot))
+        except NetworkedError as exc:
+            sys.stderr.write(f"launch.py: error: {exc}\n")
+            return 1
+        except KeyboardInterrupt:
+            sys.stderr.write("launch.py: interrupted; every broker and agent process stopped\n")
+            return 130
+        print_summary(summary, as_json=args.json)
+        return 0
     summary = run_ideal_mission(scenario, Path(out), progress=not args.no_progress,
                                 picture=not args.no_snapshot)
     print_summary(summary, as_json=args.json)
     return 0
+
+
+def networked_options(args: argparse.Namespace) -> tuple[str, float]:
+    """(clock, time_scale) of the networked flags (exits 2 with one line if invalid)."""
+    import math
+
+    if not (math.isfinite(args.time_scale) and args.time_scale > 0):
+        fail(f"--time-scale must be a number > 0 (simulated seconds per wall second), got {args.time_scale}")
+    if not 1 <= args.agents_per_process <= 100_000:
+        fail(f"--agents-per-process must be an integer in [1, 100000], got {args.agents_per_process}")
+    return args.clock, float(args.time_scale)
 
 
 def print_summary(summary: dict, as_json: bool) -> None:
