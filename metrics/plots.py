@@ -84,6 +84,7 @@ def plot_snapshot(
     targets = targets[: upto + 1]
 
     fig = Figure(figsize=(6.0, 6.0))
+    fig.subplots_adjust(left=0.1, right=0.97, bottom=0.08, top=0.94)
     ax = fig.add_subplot()
     ax.add_patch(Rectangle((0, 0), arena_size, arena_size, fill=False, edgecolor="black", lw=1))
     label_offset = 0.015 * arena_size
@@ -114,7 +115,6 @@ def plot_snapshot(
     if title:
         ax.set_title(title)
     ax.legend(loc="upper right", fontsize=7, framealpha=0.8)
-    fig.tight_layout()
     return _save(fig, path)
 
 
@@ -149,6 +149,7 @@ def plot_curves(
         raise ValueError("series must hold at least one strategy")
 
     fig = Figure(figsize=(6.4, 4.4))
+    fig.subplots_adjust(left=0.1, right=0.97, bottom=0.11, top=0.92)
     ax = fig.add_subplot()
     for index, (strategy, pair) in enumerate(series.items()):
         if not isinstance(pair, (tuple, list)) or len(pair) != 2:
@@ -184,5 +185,4 @@ def plot_curves(
     ax.set_title(title)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
     return _save(fig, path)
