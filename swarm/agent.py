@@ -149,14 +149,17 @@ class AgentNode:
             decision_delay = scenario.network.decision_time / self.welcome.time_scale
             queues = {r: asyncio.Queue() for r in self.robots}
             agents = {r: RobotAgent(r, scenario) for r in self.robots}
-            async with asyncio.TaskGroup() as group:
-                robot_tasks = [group.create_task(self._drive(agents[r], queues[r], wall, decision_delay),
-                                                 name=f"robot-{r}") for r in self.robots]
-                try:
-                    await self._dispatch(inbox, queues)
-                finally:
-                    for task in robot_tasks:
-                        task.cancel()
+            try:
+                async with asyncio.TaskGroup() as group:
+                    robot_tasks = [group.create_task(self._drive(agents[r], queues[r], wall, decision_delay),
+                                                     name=f"robot-{r}") for r in self.robots]
+                    try:
+                        await self._dispatch(inbox, queues)
+                    finally:
+                        for task in robot_tasks:
+                            task.cancel()
+            except* AgentError as errors:  # "broker gone" etc.: one clear error, not a group
+                raise errors.exceptions[0] from None
             self._flush()
             return self.end_reason or "done"
         finally:
