@@ -131,8 +131,9 @@ def plot_curves(
 
     x: float[k]. series: {strategy: (mean[k], ci_half_width[k])}. paper: optional
     {strategy: [(x, y), ...]}, numbers stated in the paper's text, drawn as markers labelled
-    "<STRATEGY> paper (text)". Non-numeric x (e.g. "10/20") is drawn at positions 0..k-1
-    with the values as tick labels. Returns the path written.
+    "<STRATEGY> paper (text)" (key "all", a statement about every strategy: "paper (text)").
+    Non-numeric x (e.g. "10/20") is drawn at positions 0..k-1 with the values as tick labels.
+    Returns the path written.
     """
     x_values = list(x) if not isinstance(x, np.ndarray) else list(x.tolist())
     if len(x_values) == 0:
@@ -177,7 +178,7 @@ def plot_curves(
         colour = strategy_colour(strategy, index)
         ax.scatter(pts[:, 0], pts[:, 1], marker="*", s=110, color=colour,
                    edgecolors="black", linewidths=0.6, zorder=5,
-                   label=f"{strategy.upper()} paper (text)")
+                   label="paper (text)" if strategy == "all" else f"{strategy.upper()} paper (text)")
     if tick_labels is not None:
         ax.set_xticks(xs, tick_labels)
     ax.set_xlabel(xlabel)

@@ -36,6 +36,13 @@ SLACK_APPROX = 3.0  # pp: the paper's "about"/"approaches"
 EQUIVALENCE = 3.0  # pp: "almost the same" / "the same basically"
 STRATEGY_NAMES = {"ldrt": "LDRT", "apf": "APF", "sn": "SN"}
 PAPER_SETS = ("fig2-4", "fig5-6", "fig7", "fig8", "fig9")
+GROUPS = {
+    "ldrt-apf": "LDRT against APF (the paper's central claim)",
+    "levels": "LDRT and APF levels (stated percentages)",
+    "sn": "SN levels (depend only on sr)",
+    "coverage": "Coverage (Fig. 6)",
+    "trends": "Trends and shapes (rising, best point, worst strategy)",
+}
 
 RULES = f"""\
 - **Level** ("the observation is 11.4%"): reproduced when |ours - paper| <= sqrt(2) x our
@@ -140,7 +147,8 @@ def load_set(folder: Path) -> SetResults | None:
         configs.append(ConfigResult(
             id=e["id"], strategy=e["strategy"], point=e["point"], scenario=e["scenario"],
             observation=np.array([trials[k][0] for k in order]),
-            coverage=np.array([trials[k][1] for k in order]), seconds=e.get("seconds", 0.0)))
+            coverage=np.array([trials[k][1] for k in order]),
+            seconds=0.0 if e.get("reused_from") else e.get("seconds", 0.0)))
     return SetResults(name=summary["set"], title=summary.get("title", summary["set"]),
                       axes=summary.get("axes", []), total=summary.get("total", len(configs)),
                       configs=configs, folder=folder)
@@ -172,6 +180,7 @@ class Verdict:
 class Claim:
     """One statement of the paper's Results section and how we test it."""
 
+    group: str  # one of GROUPS: how the findings summarise it
     figure: str
     text: str  # the paper's statement, quoted or closely paraphrased
     paper: str  # the paper's number(s) as text
@@ -424,85 +433,85 @@ def claims() -> list[Claim]:
     """Every quantitative statement of the paper's Results section, in its order."""
     n2, n12 = {"robots": 2}, {"robots": 12}
     return [
-        Claim("5", "LDRT: total average observation approaches 88% (n/m = 1)", "≈ 88",
+        Claim("levels", "5", "LDRT: total average observation approaches 88% (n/m = 1)", "≈ 88",
               total_level("fig5-6", "ldrt", "observation", 88.0, approx=True)),
-        Claim("5", "APF: total average observation about 79%", "≈ 79",
+        Claim("levels", "5", "APF: total average observation about 79%", "≈ 79",
               total_level("fig5-6", "apf", "observation", 79.0, approx=True)),
-        Claim("5", "LDRT performs better than APF", "88 > 79",
+        Claim("ldrt-apf", "5", "LDRT performs better than APF", "88 > 79",
               better("fig5-6", "ldrt", "apf", "observation")),
-        Claim("5", "SN: the fewer robots, the lower the observation", "rises with n",
+        Claim("trends", "5", "SN: the fewer robots, the lower the observation", "rises with n",
               increases("fig5-6", "sn", "observation", "robots")),
-        Claim("5", "SN: 11.4% with 2 robots", "11.4",
+        Claim("sn", "5", "SN: 11.4% with 2 robots", "11.4",
               level("fig5-6", "sn", "observation", n2, 11.4),
               points=[("fig5-6", "observation", "sn", 2, 11.4)]),
-        Claim("5", "SN: 56.4% with 12 robots", "56.4",
+        Claim("sn", "5", "SN: 56.4% with 12 robots", "56.4",
               level("fig5-6", "sn", "observation", n12, 56.4),
               points=[("fig5-6", "observation", "sn", 12, 56.4)]),
-        Claim("6", "Average coverage varies from about 12% ...", "≈ 12 (n = 2)",
+        Claim("coverage", "6", "Average coverage varies from about 12% ...", "≈ 12 (n = 2)",
               range_level("fig5-6", "coverage", "robots", "low", 12.0),
               points=[("fig5-6", "coverage", "all", 2, 12.0)]),
-        Claim("6", "... to about 60%", "≈ 60 (n = 12)",
+        Claim("coverage", "6", "... to about 60%", "≈ 60 (n = 12)",
               range_level("fig5-6", "coverage", "robots", "high", 60.0),
               points=[("fig5-6", "coverage", "all", 12, 60.0)]),
-        Claim("6", "LDRT and APF are basically the same in coverage", "LDRT ≈ APF",
+        Claim("coverage", "6", "LDRT and APF are basically the same in coverage", "LDRT ≈ APF",
               same("fig5-6", "ldrt", "apf", "coverage")),
-        Claim("6", "SN coverage is a little lower (than LDRT)", "SN < LDRT",
+        Claim("coverage", "6", "SN coverage is a little lower (than LDRT)", "SN < LDRT",
               better("fig5-6", "ldrt", "sn", "coverage")),
-        Claim("6", "SN coverage is a little lower (than APF)", "SN < APF",
+        Claim("coverage", "6", "SN coverage is a little lower (than APF)", "SN < APF",
               better("fig5-6", "apf", "sn", "coverage")),
-        Claim("7", "n = 6: LDRT is best (above APF and SN at every m)", "LDRT best",
+        Claim("ldrt-apf", "7", "n = 6: LDRT is best (above APF and SN at every m)", "LDRT best",
               ordering("fig7", "observation", "ldrt", ("apf", "sn"))),
-        Claim("7", "n = 6: SN is worst (below LDRT and APF at every m)", "SN worst",
+        Claim("trends", "7", "n = 6: SN is worst (below LDRT and APF at every m)", "SN worst",
               ordering("fig7", "observation", "sn", ("ldrt", "apf"), lowest=True)),
-        Claim("7", "LDRT's best observation is at m = 4", "m = 4",
+        Claim("trends", "7", "LDRT's best observation is at m = 4", "m = 4",
               best_at("fig7", "ldrt", "observation", "targets", 4)),
-        Claim("7", "LDRT: 89.1% at m = 4", "89.1",
+        Claim("levels", "7", "LDRT: 89.1% at m = 4", "89.1",
               level("fig7", "ldrt", "observation", {"targets": 4}, 89.1),
               points=[("fig7", "observation", "ldrt", 4, 89.1)]),
-        Claim("7", "APF's best observation is at m = 6", "m = 6",
+        Claim("trends", "7", "APF's best observation is at m = 6", "m = 6",
               best_at("fig7", "apf", "observation", "targets", 6)),
-        Claim("7", "APF: 75.9% at m = 6", "75.9",
+        Claim("levels", "7", "APF: 75.9% at m = 6", "75.9",
               level("fig7", "apf", "observation", {"targets": 6}, 75.9),
               points=[("fig7", "observation", "apf", 6, 75.9)]),
-        Claim("7", "LDRT and APF almost the same at m = 10", "LDRT ≈ APF",
+        Claim("ldrt-apf", "7", "LDRT and APF almost the same at m = 10", "LDRT ≈ APF",
               same("fig7", "ldrt", "apf", "observation", {"targets": 10})),
-        Claim("7", "LDRT and APF almost the same at m = 12", "LDRT ≈ APF",
+        Claim("ldrt-apf", "7", "LDRT and APF almost the same at m = 12", "LDRT ≈ APF",
               same("fig7", "ldrt", "apf", "observation", {"targets": 12})),
-        Claim("7", "SN: worst observation 17% at m = 12", "17",
+        Claim("sn", "7", "SN: worst observation 17% at m = 12", "17",
               level("fig7", "sn", "observation", {"targets": 12}, 17.0),
               points=[("fig7", "observation", "sn", 12, 17.0)]),
-        Claim("8", "m = 6: LDRT performs better than APF", "LDRT > APF",
+        Claim("ldrt-apf", "8", "m = 6: LDRT performs better than APF", "LDRT > APF",
               better("fig8", "ldrt", "apf", "observation")),
-        Claim("8", "LDRT's best observation is at n = 12", "n = 12",
+        Claim("trends", "8", "LDRT's best observation is at n = 12", "n = 12",
               best_at("fig8", "ldrt", "observation", "robots", 12)),
-        Claim("8", "LDRT: 88.5% at n = 12", "88.5",
+        Claim("levels", "8", "LDRT: 88.5% at n = 12", "88.5",
               level("fig8", "ldrt", "observation", n12, 88.5),
               points=[("fig8", "observation", "ldrt", 12, 88.5)]),
-        Claim("8", "APF's best observation is at n = 12", "n = 12",
+        Claim("trends", "8", "APF's best observation is at n = 12", "n = 12",
               best_at("fig8", "apf", "observation", "robots", 12)),
-        Claim("8", "APF: 88.5% at n = 12", "88.5",
+        Claim("levels", "8", "APF: 88.5% at n = 12", "88.5",
               level("fig8", "apf", "observation", n12, 88.5),
               points=[("fig8", "observation", "apf", 12, 88.5)]),
-        Claim("8", "LDRT and APF almost the same at n = 10", "LDRT ≈ APF",
+        Claim("ldrt-apf", "8", "LDRT and APF almost the same at n = 10", "LDRT ≈ APF",
               same("fig8", "ldrt", "apf", "observation", {"robots": 10})),
-        Claim("8", "SN: best observation only 52.4% at n = 12", "52.4",
+        Claim("sn", "8", "SN: best observation only 52.4% at n = 12", "52.4",
               level("fig8", "sn", "observation", n12, 52.4),
               points=[("fig8", "observation", "sn", 12, 52.4)]),
-        Claim("9", "LDRT: observation rises with the ranges", "rises",
+        Claim("trends", "9", "LDRT: observation rises with the ranges", "rises",
               increases("fig9", "ldrt", "observation", "sensing_radius")),
-        Claim("9", "APF: observation rises with the ranges", "rises",
+        Claim("trends", "9", "APF: observation rises with the ranges", "rises",
               increases("fig9", "apf", "observation", "sensing_radius")),
-        Claim("9", "SN: observation rises with the ranges", "rises",
+        Claim("trends", "9", "SN: observation rises with the ranges", "rises",
               increases("fig9", "sn", "observation", "sensing_radius")),
-        Claim("9", "LDRT: 75.9% at sr/cr = 10/20 m", "75.9",
+        Claim("levels", "9", "LDRT: 75.9% at sr/cr = 10/20 m", "75.9",
               level("fig9", "ldrt", "observation", {"sensing_radius": 10.0}, 75.9),
               points=[("fig9", "observation", "ldrt", 10.0, 75.9)]),
-        Claim("9", "LDRT: 89.1% at sr/cr = 20/40 m", "89.1",
+        Claim("levels", "9", "LDRT: 89.1% at sr/cr = 20/40 m", "89.1",
               level("fig9", "ldrt", "observation", {"sensing_radius": 20.0}, 89.1),
               points=[("fig9", "observation", "ldrt", 20.0, 89.1)]),
-        Claim("9", "LDRT and APF improve by about the same amount", "equal rises",
+        Claim("trends", "9", "LDRT and APF improve by about the same amount", "equal rises",
               equal_rise("fig9", "ldrt", "apf", "observation", "sensing_radius")),
-        Claim("9", "SN: observation 'also improved very much'", "—",
+        Claim("trends", "9", "SN: observation 'also improved very much'", "—",
               rise_only("fig9", "sn", "observation", "sensing_radius")),
     ]
 
@@ -580,7 +589,7 @@ def _defaults_table(results: dict[str, SetResults]) -> list[str]:
 
 
 def _claims_table(results: dict[str, SetResults]) -> tuple[list[str], dict[str, int], list]:
-    lines = ["| # | Fig. | The paper says | Paper (%) | Ours (mean ± 95% CI, %) | Verdict | Why |",
+    lines = ["| # | Fig. | The paper says | Paper | Ours (mean ± 95% CI) | Verdict | Why |",
              "| --- | --- | --- | --- | --- | --- | --- |"]
     counts = {"reproduced": 0, "not reproduced": 0, "not comparable": 0}
     rows = []
@@ -727,19 +736,35 @@ def _readings_section(results: dict[str, SetResults]) -> list[str]:
     return lines
 
 
+def _sr_for(s: SetResults | None, strategy: str, value: float) -> str:
+    """'; ours reaches <value>% at sr = X m' from a set along sensing_radius (or '')."""
+    if s is None:
+        return ""
+    xs, means, _ = s.curve(strategy, "observation", "sensing_radius")
+    if len(xs) < 2:
+        return ""
+    if not means[0] <= value <= means[-1]:
+        return (f"; our SN at n = m = 6 stays {'above' if means[0] > value else 'below'} "
+                f"{value:g}% for every sr from {xs[0]:g} to {xs[-1]:g} m (Fig. 9 set)")
+    return (f"; our SN at n = m = 6 is {value:g}% only at sr = "
+            f"{float(np.interp(value, means, xs)):.1f} m (Fig. 9 set, interpolated)")
+
+
 def _consistency_notes(results: dict[str, SetResults]) -> list[str]:
     """Facts about the paper's own numbers that bound what any reading can reproduce."""
     notes = []
     f5, f7, f8, f9 = (results.get(k) for k in ("fig5-6", "fig7", "fig8", "fig9"))
     if f7 is not None and f7.get("sn", targets=12) is not None:
         sn = [mean_ci95(c.observation)[0] for c in f7.configs if c.strategy == "sn"]
+        at6 = f5.get("sn", robots=6) if f5 is not None else None
+        fig5 = (f"; in our Fig. 5, SN at n = m = 6 is {at6.observation.mean():.1f}%"
+                if at6 is not None else "")
         notes.append(
             f"- **SN in Fig. 7 (17% at m = 12).** With n = 6 static robots our SN observation is "
             f"{min(sn):.1f}-{max(sn):.1f}% for every m: the share of targets inside fixed discs "
-            "does not depend on how many targets there are (each target is its own uniform "
-            "sample). The paper's SN numbers elsewhere (11.4% at n = 2, 56.4% at n = 12 in Fig. 5) "
-            "bracket about 30% at n = 6, so 17% at m = 12 is not consistent with its own Fig. 5 "
-            "under any sensing radius that fits Fig. 5.")
+            f"does not depend on how many targets there are, each target being its own uniform "
+            f"sample{fig5}. The paper's Fig. 5 SN values (11.4% at n = 2, 56.4% at n = 12) imply "
+            "one sensing radius (inferred below)" + _sr_for(f9, "sn", 17.0) + ".")
     if f8 is not None and f5 is not None and f8.get("sn", robots=12) and f5.get("sn", robots=12):
         a = f5.get("sn", robots=12).observation.mean()
         b = f8.get("sn", robots=12).observation.mean()
@@ -763,14 +788,96 @@ def _consistency_notes(results: dict[str, SetResults]) -> list[str]:
     return notes
 
 
-def _summary_lines(rows) -> list[str]:
-    held = [f"{k}" for k, _, v in rows if v.verdict == "reproduced"]
-    failed = [(k, c, v) for k, c, v in rows if v.verdict == "not reproduced"]
-    lines = [f"- Reproduced: {len(held)} of {len(rows)} statements (#{', #'.join(held) or '—'})."]
-    if failed:
-        lines.append(f"- Not reproduced: {len(failed)}:")
-        for k, c, v in failed:
-            lines.append(f"  - #{k} (Fig. {c.figure}) {c.text}: ours {v.ours}; {v.reason}.")
+def _verdict_list(rows, verdict: str) -> str:
+    return ", ".join(f"#{k}" for k, _, v in rows if v.verdict == verdict) or "none"
+
+
+def _ldrt_vs_apf_points(results: dict[str, SetResults]) -> tuple[int, int, int]:
+    """(LDRT above, APF above, no significant difference) over every grid point of Figs. 5-9."""
+    above = below = tie = 0
+    for name in ("fig5-6", "fig7", "fig8", "fig9"):
+        s = results.get(name)
+        if s is None:
+            continue
+        seen = set()
+        for c in s.configs:
+            if c.strategy != "ldrt" or c.id in seen:
+                continue
+            seen.add(c.id)
+            a = s.get("apf", **c.point)
+            if a is None:
+                continue
+            mean, half = _paired(c.observation, a.observation)
+            if math.isnan(half) or abs(mean) <= half:
+                tie += 1
+            elif mean > 0:
+                above += 1
+            else:
+                below += 1
+    return above, below, tie
+
+
+def _findings(results: dict[str, SetResults], rows) -> list[str]:
+    """Plain statements of where the claims hold, computed from the results."""
+    lines = []
+    for group, title in GROUPS.items():
+        mine = [(k, c, v) for k, c, v in rows if c.group == group]
+        held = [k for k, _, v in mine if v.verdict == "reproduced"]
+        failed = [k for k, _, v in mine if v.verdict == "not reproduced"]
+        lines.append(f"- **{title}:** {len(held)} of {len(mine)} reproduced"
+                     + (f" (#{', #'.join(map(str, held))})" if held else "")
+                     + (f"; not reproduced: #{', #'.join(map(str, failed))}" if failed else "")
+                     + ".")
+    above, below, tie = _ldrt_vs_apf_points(results)
+    if above + below + tie:
+        lines.append(
+            f"- **LDRT against APF, the paper's central claim.** Under our defaults LDRT is "
+            f"significantly above APF at {above}, below at {below} and level with it at {tie} of "
+            f"the {above + below + tie} grid points of Figs. 5, 7, 8 and 9 (paired 95% CI).")
+    g = results.get("sens-gains")
+    if g is not None and g.configs:
+        cells = [(a, b) for a in g.xs("alpha") for b in g.xs("beta")
+                 if not math.isnan(_diff(g, a, b)[0]) and _diff(g, a, b)[0] - _diff(g, a, b)[1] > 0]
+        where = ", ".join(f"({a:g}, {b:g})" for a, b in cells) or "none"
+        lines.append(
+            f"- **Gains.** At n = m = 6, LDRT is significantly above APF for (alpha, beta) in: "
+            f"{where}; below or level elsewhere in the 5 x 5 grid around the default (0.2, 0.1). "
+            "The LDRT weights of eqs. 6-7 rescale the gains per robot, so which strategy wins "
+            "depends on the gains the paper does not give.")
+    r = results.get("sens-readings")
+    if r is not None and r.configs:
+        wins, levels = [], []
+        ns = r.xs("robots")
+        combos = sorted({tuple(c.point.get(k, c.scenario[k]) for k in READING_KEYS) for c in r.configs})
+        for combo in combos:
+            point = dict(zip(READING_KEYS, combo))
+            la = [r.get("ldrt", **point, robots=n, targets=n) for n in ns]
+            aa = [r.get("apf", **point, robots=n, targets=n) for n in ns]
+            if any(x is None for x in la + aa):
+                continue
+            m = min(len(x.observation) for x in la + aa)
+            lt = np.mean([x.observation[:m] for x in la], axis=0)
+            at = np.mean([x.observation[:m] for x in aa], axis=0)
+            mean, half = _paired(lt, at)
+            name = f"{combo[0]} + {combo[1]} + {combo[2]} target speed"
+            if mean - half > 0:
+                wins.append(f"{name} (LDRT {lt.mean():.1f}, APF {at.mean():.1f})")
+            if (_level_verdict(*mean_ci95(lt), 88.0, approx=True).verdict == "reproduced"
+                    and _level_verdict(*mean_ci95(at), 79.0, approx=True).verdict == "reproduced"):
+                levels.append(name)
+        lines.append(
+            f"- **Readings.** Of the {len(combos)} combinations of eq. 9's form, the dynamics and "
+            f"the target speed, LDRT's Fig. 5 total average is significantly above APF's only "
+            f"for: {'; '.join(wins) if wins else 'none'}. Combinations that give both of the "
+            f"paper's levels (LDRT ≈ 88, APF ≈ 79, level rule with 'about'): "
+            f"{', '.join(levels) if levels else 'none'}.")
+    lines.append(
+        "- **An untested reading.** With `cr = 2 sr`, eqs. 3-4 normalise neighbours by an area "
+        "4 times the targets' area, so for one neighbour and one sensed target eqs. 6-7 give "
+        "c_T = 4 and c_R = 1/4: LDRT pulls 4 times harder towards targets and pushes 4 times "
+        "less than APF. Normalising both densities by the same area, or counting the robot "
+        "itself among the neighbours, would change this; neither is selectable in the "
+        "configuration, so neither is tested here.")
     return lines
 
 
@@ -814,7 +921,7 @@ def render(results: dict[str, SetResults], figures: list[Path], report: Path,
         "",
         "## Where the claims hold and where they do not",
         "",
-        *_summary_lines(rows),
+        *_findings(results, rows),
         "",
         "Notes on the paper's own numbers:",
         "",
@@ -841,7 +948,7 @@ def render(results: dict[str, SetResults], figures: list[Path], report: Path,
         "",
         "## Compute",
         "",
-        "| Set | Configurations | Worker seconds |",
+        "| Set | Configurations | Worker seconds (shared configurations counted once) |",
         "| --- | --- | --- |",
         *[f"| {name} | {len(results[name].configs)} of {results[name].total} | {t:.1f} |"
           for name, t in times.items()],

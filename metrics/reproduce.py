@@ -26,6 +26,7 @@ import io
 import json
 import math
 import os
+import signal
 import sys
 import threading
 import time
@@ -50,6 +51,9 @@ QUICK_TRIALS = 5
 
 def _init_worker(threads: int) -> None:
     """Give each worker its share of the cores before numba starts its thread pool."""
+    # Ctrl-C reaches the whole process group: only the parent acts on it (it cancels the
+    # pending work and says how to resume); workers finish their configuration and exit.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     os.environ["NUMBA_NUM_THREADS"] = str(threads)
     import numba
 
