@@ -10,7 +10,9 @@ work. As each finishes, its per-trial rows are appended to ``OUT/<set>/trials.cs
 both back and computes only what is missing, so an interrupted run loses at most the
 configurations that were in flight. A configuration is identified by a hash of its full
 scenario (metrics.sweep.configuration_id): change any value and it is recomputed; the same
-configuration in two sets (n = m = 6 is in four of them) is computed once.
+configuration in two sets (n = m = 6 is in four of them) is computed once. The summary also
+records a hash of the engine's source (engine_fingerprint): results of other code are never
+reused.
 
 Work is spread over ``--jobs`` worker processes started with ``spawn`` (never fork: numba's
 thread pool and Zenoh do not survive it), each with cores/jobs numba threads. Afterwards the
@@ -21,7 +23,9 @@ from __future__ import annotations
 
 import argparse
 import csv
+import hashlib
 import importlib
+import importlib.util
 import io
 import json
 import math
@@ -78,6 +82,24 @@ def compute(scenario: Scenario, record: bool) -> dict[str, Any]:
     return out
 
 
+# The modules whose code decides a configuration's numbers. Their hash is stored with the
+# results: after any change to them a resume recomputes instead of mixing old and new numbers.
+ENGINE_MODULES = ("world.config", "world.engine", "world.seeding", "world.targets", "world.network",
+                  "swarm.control", "swarm.dynamics", "swarm.search", "metrics.observation",
+                  "metrics.coverage")
+
+
+def engine_fingerprint() -> str:
+    """Short hash of the source of ENGINE_MODULES (found without importing them)."""
+    digest = hashlib.sha256()
+    for name in ENGINE_MODULES:
+        spec = importlib.util.find_spec(name)
+        origin = spec.origin if spec is not None else None
+        digest.update(name.encode())
+        digest.update(Path(origin).read_bytes() if origin and os.path.exists(origin) else b"?")
+    return digest.hexdigest()[:16]
+
+
 def estimated_cost(s: Scenario) -> float:
     """Relative run time: pairwise force terms and the coverage union dominate."""
     return s.trials * s.steps * (20.0 + s.robots * (s.robots + s.targets))
@@ -121,6 +143,7 @@ class SetStore:
 
     sweep: Sweep
     root: Path
+    engine: str = ""  # engine_fingerprint() of this run: older results are not reused
     done: dict[str, Finished] = field(default_factory=dict)
 
     @property
@@ -140,7 +163,7 @@ class SetStore:
         if summary_path.exists():
             try:
                 summary = json.loads(summary_path.read_text())
-                if summary.get("schema") == SCHEMA:
+                if summary.get("schema") == SCHEMA and summary.get("engine") == self.engine:
                     entries = {e["id"]: e for e in summary.get("configurations", [])
                                if e.get("id") in wanted}
             except (json.JSONDecodeError, KeyError, TypeError):
@@ -190,7 +213,8 @@ class SetStore:
         s = self.sweep
         done = [self.done[c.id].entry for c in s.configurations if c.id in self.done]
         summary = {
-            "schema": SCHEMA, "set": s.name, "title": s.title, "sweep_file": str(s.path),
+            "schema": SCHEMA, "engine": self.engine, "set": s.name, "title": s.title,
+            "sweep_file": str(s.path),
             "trials": s.trials, "seed": s.seed, "strategies": list(s.strategies),
             "axes": [list(a) for a in s.axes], "total": len(s.configurations),
             "done": len(done), "complete": len(done) == len(s.configurations),
@@ -242,13 +266,15 @@ class RunStats:
 
 
 def run_sweeps(sweeps: list[Sweep], out: Path, jobs: int, progress: bool = True,
-               verbose: bool = False, log=sys.stdout) -> RunStats:
+               verbose: bool = False, log=None) -> RunStats:
     """Compute every configuration of `sweeps` not already in `out`, writing as each finishes."""
     from tqdm import tqdm
 
+    log = sys.stdout if log is None else log
     start = time.perf_counter()
     run = f"{os.getpid()}-{time.time_ns()}"
-    stores = [SetStore(s, out) for s in sweeps]
+    engine = engine_fingerprint()
+    stores = [SetStore(s, out, engine) for s in sweeps]
     for store in stores:
         store.load()
     stats = RunStats(planned=sum(len(s.configurations) for s in sweeps))

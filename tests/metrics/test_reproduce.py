@@ -219,3 +219,22 @@ def test_same_configuration_in_two_sets_is_computed_once(tmp_path):
     rows_a = read_rows(out / "small" / "trials.csv")
     rows_b = read_rows(out / "again" / "trials.csv")
     assert rows_a == rows_b
+
+
+def test_results_of_other_engine_code_are_recomputed(tmp_path, capsys):
+    (tmp_path / "small.toml").write_text(SMALL)
+    args = [str(tmp_path / "small.toml"), "--jobs", "1", "--out", str(tmp_path / "out"),
+            "--no-report", "--no-progress"]
+    assert main(args) == 0
+    path = tmp_path / "out" / "small" / "summary.json"
+    summary = json.loads(path.read_text())
+    assert len(summary["engine"]) == 16
+    capsys.readouterr()
+    assert main(args) == 0
+    assert "computing 0" in capsys.readouterr().out
+    summary["engine"] = "0" * 16  # as if written by different engine code
+    path.write_text(json.dumps(summary))
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert "resuming" not in out and "computed 4 configurations" in out
+    assert len(read_rows(tmp_path / "out" / "small" / "trials.csv")) == 12
