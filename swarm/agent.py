@@ -126,6 +126,7 @@ class AgentNode:
         self.join_timeout = float(join_timeout)
         self.log = log or (lambda line: print(line, file=sys.stderr, flush=True))
         self.welcome: wire.Welcome | None = None
+        self.joined = asyncio.Event()  # set once the broker welcomed us
         self.invalid = 0
         self.end_reason: str | None = None
         self._pending: dict[tuple[type, int, int], list[Any]] = {}
@@ -195,6 +196,7 @@ class AgentNode:
                                 raise AgentError(f"broker welcomed robots {msg.robots}, "
                                                  f"asked for {self.robots}")
                             self.welcome = msg
+                            self.joined.set()
             except TimeoutError:
                 continue
 
@@ -288,7 +290,12 @@ class AgentNode:
             if kind is wire.Requests:
                 msg = wire.Requests(trial=trial, tick=tick, requests=entries)
             elif kind is wire.Responses:
-                msg = wire.Responses(trial=trial, tick=tick, responses=entries)
+                merged: dict[int, wire.Response] = {}
+                for e in entries:  # wall clock: one robot may answer several deliveries at once
+                    if e.robot in merged:
+                        e = wire.Response(robot=e.robot, x=e.x, y=e.y, to=merged[e.robot].to + e.to)
+                    merged[e.robot] = e
+                msg = wire.Responses(trial=trial, tick=tick, responses=list(merged.values()))
             else:
                 msg = wire.Commands(trial=trial, tick=tick, commands=entries)
             self._up.put(wire.encode(msg))
@@ -329,6 +336,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--join-timeout", type=float, default=30.0, help="seconds to wait for the broker")
     p.add_argument("--connect-timeout", type=float, default=5.0, help="seconds to reach the endpoint")
     p.add_argument("--zenoh-config", help="Zenoh JSON5 config file to start from (TLS, auth, ...)")
+    p.add_argument("--agents-per-process", type=int, default=0, metavar="K",
+                   help="split the ids into processes of K robots each (default: all in this one); "
+                        "the processes are forked after start-up, before any Zenoh session opens")
     p.add_argument("--exit-with-parent", action="store_true", help=argparse.SUPPRESS)
     return p
 
@@ -349,10 +359,107 @@ def main(argv: list[str]) -> int:
         print(f"launch.py agent: error: --run-id must match {wire.NAME_PATTERN}, got {args.run_id!r}",
               file=sys.stderr)
         return 2
+    if args.agents_per_process < 0:
+        print(f"launch.py agent: error: --agents-per-process must be >= 1, got {args.agents_per_process}",
+              file=sys.stderr)
+        return 2
     if args.exit_with_parent:
         from world.networked import die_with_parent
         die_with_parent()
-    return asyncio.run(_agent_main(args, ids))
+    per = args.agents_per_process or len(ids)
+    chunks = [ids[k:k + per] for k in range(0, len(ids), per)]
+    if len(chunks) == 1:
+        return asyncio.run(_agent_main(args, ids))
+    return _run_forked(args, chunks)
+
+
+def warm_up() -> None:
+    """Load the compiled control law and search table once (numba's first call costs ~0.4 s)."""
+    s = Scenario()
+    agent = RobotAgent(0, s)
+    agent.on_sensing(0, 0, wire.RobotSensing(robot=0, x=1.0, y=1.0, vx=0.0, vy=0.0, heading=0.0,
+                                             target_ids=[0], target_x=[2.0], target_y=[2.0]))
+    agent.on_responses(wire.Heard(robot=0, senders=[1], x=[3.0], y=[3.0], arrival=[0.0]))
+    agent.decide()
+
+
+def _threads() -> int:
+    try:
+        return len(os.listdir("/proc/self/task"))
+    except OSError:
+        return -1
+
+
+def _run_forked(args: argparse.Namespace, chunks: list[list[int]]) -> int:
+    """One warm parent, one forked child per chunk of ids; return the worst exit status.
+
+    Forking is safe here because this process has no Zenoh session and no other thread
+    (checked; OpenBLAS is kept single-threaded by OPENBLAS_NUM_THREADS=1): each child opens
+    its own session after the fork. The children share the parent's imported and compiled
+    code, which is what makes start-up fast. If the check fails, the chunks are started as
+    fresh interpreters instead.
+    """
+    warm_up()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    if _threads() != 1:
+        return _run_spawned(args, chunks)
+    children: list[int] = []
+    for chunk in chunks:
+        pid = os.fork()
+        if pid == 0:  # child
+            code = 1
+            try:
+                from world.networked import die_with_parent
+                die_with_parent()
+                code = asyncio.run(_agent_main(args, chunk))
+            except KeyboardInterrupt:
+                code = 130
+            finally:
+                sys.stdout.flush()
+                sys.stderr.flush()
+                os._exit(code)
+        children.append(pid)
+    return _supervise(children)
+
+
+def _run_spawned(args: argparse.Namespace, chunks: list[list[int]]) -> int:
+    import subprocess
+
+    base = [sys.executable, sys.argv[0], "agent", "--run-id", args.run_id,
+            "--join-timeout", repr(args.join_timeout), "--connect-timeout", repr(args.connect_timeout),
+            "--exit-with-parent"]
+    for endpoint in args.connect:
+        base += ["--connect", endpoint]
+    if args.zenoh_config:
+        base += ["--zenoh-config", args.zenoh_config]
+    procs = [subprocess.Popen(base + ["--ids", ",".join(map(str, chunk))]) for chunk in chunks]
+    return _supervise([p.pid for p in procs])
+
+
+def _supervise(children: list[int]) -> int:
+    """Wait for the children; pass SIGTERM/SIGINT on to them (by pid)."""
+    def forward(signum: int, _frame: Any) -> None:
+        for pid in children:
+            try:
+                os.kill(pid, signal.SIGTERM)
+            except ProcessLookupError:
+                pass
+
+    signal.signal(signal.SIGTERM, forward)
+    signal.signal(signal.SIGINT, forward)
+    worst = 0
+    for pid in children:
+        while True:
+            try:
+                _, status = os.waitpid(pid, 0)
+                break
+            except InterruptedError:
+                continue
+        code = os.waitstatus_to_exitcode(status)
+        code = 128 - code if code < 0 else code  # killed by signal N -> 128 + N
+        worst = max(worst, code)
+    return worst
 
 
 def _valid_name(name: str) -> bool:

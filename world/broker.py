@@ -217,6 +217,7 @@ class Broker:
         self.on_event = on_event or (lambda name, data: None)
         self.log = log or (lambda line: print(line, file=sys.stderr, flush=True))
         self.invalid_reasons: Counter[str] = Counter()
+        self.invalid_total = 0
         self.nodes: dict[str, _Node] = {}
         self.owner: dict[int, str] = {}  # robot id -> node name
         self.running = False
@@ -348,7 +349,8 @@ class Broker:
     # ---- incoming ------------------------------------------------------------------------
 
     def _invalid(self, reason: str, detail: str = "") -> None:
-        self._stats[_STAT_INDEX["invalid"]] += 1
+        self._stats[_STAT_INDEX["invalid"]] += 1  # this trial's
+        self.invalid_total += 1  # the run's, admission and shutdown included
         self.invalid_reasons[reason] += 1
         self._note(f"dropped invalid message ({reason}){': ' + detail if detail else ''}")
 
@@ -517,6 +519,15 @@ class Broker:
         node.publisher.put(wire.encode(msg))
         self._wire_sent += 1
 
+    def _send_all(self, batch: list[tuple[_Node, Any]]) -> None:
+        """Encode a whole step's messages first, then put them back to back: Zenoh batches
+        consecutive puts (~12 us each) but wakes its transmit thread per put when Python work
+        separates them (~60 us each on two busy cores)."""
+        payloads = [(node.publisher, wire.encode(msg)) for node, msg in batch]
+        for publisher, payload in payloads:
+            publisher.put(payload)
+        self._wire_sent += len(payloads)
+
     def _broadcast(self, msg: Any) -> None:
         payload = wire.encode(msg)
         for node in self.nodes.values():
@@ -532,6 +543,7 @@ class Broker:
         sensed = self._sensed
         sensed_targets(pos, tpos, self.s.sensing_radius, sensed)
         now = tick * self.s.dt
+        batch = []
         for node in self.nodes.values():
             items = []
             for i in node.robots:
@@ -540,7 +552,8 @@ class Broker:
                     robot=i, x=float(pos[i, 0]), y=float(pos[i, 1]), vx=float(vel[i, 0]),
                     vy=float(vel[i, 1]), heading=float(heading[i]), target_ids=ids.tolist(),
                     target_x=tpos[ids, 0].tolist(), target_y=tpos[ids, 1].tolist()))
-            self._send(node, wire.Sensing(trial=trial, tick=tick, time=now, robots=items))
+            batch.append((node, wire.Sensing(trial=trial, tick=tick, time=now, robots=items)))
+        self._send_all(batch)
 
     def _heard(self, robot: int, senders: np.ndarray, arrival: np.ndarray) -> wire.Heard:
         return wire.Heard(robot=robot, senders=senders.tolist(), x=self._pos[senders, 0].tolist(),
@@ -612,10 +625,12 @@ class Broker:
         request_fates(self._pos, senders, self._bad, self._key, t, self._npar, self._delivered,
                       self._delay, self._stats)
         delivered, delay = self._delivered, self._delay
+        batch = []
         for node in self.nodes.values():
             items = [self._heard(j, np.flatnonzero(delivered[:, j]), delay[delivered[:, j], j])
                      for j in node.robots]
-            self._send(node, wire.RequestDelivery(trial=trial, tick=t, robots=items))
+            batch.append((node, wire.RequestDelivery(trial=trial, tick=t, robots=items)))
+        self._send_all(batch)
         self._answered = {}
         responses = await self._barrier(wire.Responses, trial, t)
         responders, requesters = [], []
@@ -633,12 +648,14 @@ class Broker:
         known_at = np.zeros((n, n))
         known[requesters[on_time], responders[on_time]] = True
         known_at[requesters[on_time], responders[on_time]] = arrival[on_time]
+        batch = []
         for node in self.nodes.values():
             items = []
             for i in node.robots:
                 js = np.flatnonzero(known[i])
                 items.append(self._heard(i, js, known_at[i, js]))
-            self._send(node, wire.ResponseDelivery(trial=trial, tick=t, robots=items))
+            batch.append((node, wire.ResponseDelivery(trial=trial, tick=t, robots=items)))
+        self._send_all(batch)
         commands = await self._barrier(wire.Commands, trial, t)
         force = self._force
         for i, c in commands.items():
@@ -736,6 +753,32 @@ class Broker:
         self._send(node, kind(trial=step.trial, tick=step.tick, robots=[heard]))
 
 
+def warm_up(s: Scenario) -> None:
+    """Call every compiled function the broker uses once, on a tiny world of ``s``'s kind.
+
+    Loading numba's cached machine code costs ~0.5 s on the first call; doing it while the
+    agents start up keeps it out of the first tick.
+    """
+    tiny = s.replace(robots=2, targets=1, trials=1, duration=s.dt)
+    w = initial_world(tiny, 0)
+    npar = network_params(tiny)
+    bad = np.zeros((2, 2), dtype=np.bool_)
+    delivered = np.zeros((2, 2), dtype=np.bool_)
+    delay = np.zeros((2, 2))
+    counters = np.zeros(len(STAT_NAMES), dtype=np.int64)
+    key = np.uint64(w.network_key)
+    advance_links(bad, key, 0, npar)
+    request_fates(w.robot_pos, np.arange(2, dtype=np.int64), bad, key, 0, npar, delivered, delay, counters)
+    response_fates(np.zeros(1, dtype=np.int64), np.ones(1, dtype=np.int64), bad, key, 0, npar, delay,
+                   np.zeros(1, dtype=np.bool_), np.zeros(1), counters)
+    sensed_targets(w.robot_pos, w.target_pos, tiny.sensing_radius, np.zeros((2, 1), dtype=np.bool_))
+    apply_dynamics(w.robot_pos, w.robot_vel, w.robot_heading, w.robot_turn_rate, np.zeros((2, 2)),
+                   dynamics_params(tiny))
+    move_targets(w.target_pos, w.target_vel, tiny.dt, tiny.arena_size)
+    observed_fraction(w.robot_pos, w.target_pos, tiny.sensing_radius)
+    covered_area(w.robot_pos, tiny.sensing_radius, tiny.arena_size)
+
+
 def _ranges(ids) -> str:
     """Compact robot-id list: [0, 1, 2, 5] -> '0-2, 5'."""
     ids = sorted(ids)
@@ -824,6 +867,7 @@ async def serve_mission(scenario: Scenario, listen: list[str], run: str, out_dir
         raise
     try:
         emitter.emit("listening", endpoints=listen, run=run)
+        warm_up(scenario)  # agents connect meanwhile; their Joins wait in the inbox
         broker = Broker(session, scenario, run, clock=clock, time_scale=time_scale,
                         join_timeout=join_timeout, step_timeout=step_timeout,
                         record_trials=max(record_trials, 1 if picture else 0), on_event=on_event)
@@ -838,6 +882,7 @@ async def serve_mission(scenario: Scenario, listen: list[str], run: str, out_dir
         session.close()
     ticks = scenario.trials * scenario.steps
     totals = {name: int(sum(int(r.counters[k]) for r in records)) for k, name in enumerate(STAT_NAMES)}
+    totals["invalid"] = broker.invalid_total  # = sum of invalid_reasons (rows count per trial)
     timing.update({
         "mission_s": run_s,
         "ticks_per_s": ticks / run_s if run_s > 0 else math.nan,

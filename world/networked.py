@@ -61,15 +61,6 @@ def free_port(host: str = "127.0.0.1") -> int:
         return sock.getsockname()[1]
 
 
-def id_chunks(robots: int, per_process: int) -> list[str]:
-    """--ids arguments: robots 0..n-1 in chunks of ``per_process`` ("0-2", "3-5", ...)."""
-    chunks = []
-    for first in range(0, robots, per_process):
-        last = min(robots, first + per_process) - 1
-        chunks.append(f"{first}-{last}" if last > first else f"{first}")
-    return chunks
-
-
 class _Children:
     """The processes this mission started; stopped together, by pid, never by name."""
 
@@ -77,7 +68,10 @@ class _Children:
         self.procs: list[tuple[str, asyncio.subprocess.Process]] = []
 
     async def start(self, name: str, argv: list[str], **kwargs: Any) -> asyncio.subprocess.Process:
-        proc = await asyncio.create_subprocess_exec(*argv, start_new_session=True, **kwargs)
+        # One BLAS thread: nothing here multiplies matrices, two cores are shared by many
+        # processes, and a single-threaded agent process may fork its robots' processes.
+        env = {**os.environ, "OPENBLAS_NUM_THREADS": "1"}
+        proc = await asyncio.create_subprocess_exec(*argv, start_new_session=True, env=env, **kwargs)
         self.procs.append((name, proc))
         return proc
 
@@ -153,10 +147,12 @@ async def run_networked_mission(s: Scenario, out_dir: Path, *, clock: str = "vir
             if attempt == LISTEN_ATTEMPTS - 1:
                 raise NetworkedError(f"the broker could not listen on {endpoint} "
                                      f"(exit status {broker.returncode})")
-        for ids in id_chunks(s.robots, agents_per_process):
-            await children.start(f"agent {ids}", [
-                sys.executable, str(LAUNCH), "agent", "--connect", endpoint, "--ids", ids,
-                "--run-id", run, "--exit-with-parent", "--join-timeout", repr(join_timeout)])
+        # One agent command for all robots: it starts up once and forks a process per
+        # chunk of agents_per_process robots (before any Zenoh session exists).
+        await children.start("agents", [
+            sys.executable, str(LAUNCH), "agent", "--connect", endpoint,
+            "--ids", f"0-{s.robots - 1}", "--agents-per-process", str(agents_per_process),
+            "--run-id", run, "--exit-with-parent", "--join-timeout", repr(join_timeout)])
         summary = await _follow(broker, children, bar, t0)
         return summary
     finally:
@@ -178,9 +174,9 @@ async def _follow(broker: asyncio.subprocess.Process, children: _Children, bar, 
     summary: dict[str, Any] | None = None
     startup_s: float | None = None
     done_ticks = 0
-    agents = [p for name, p in children.procs if name.startswith("agent")]
+    agents = [p for name, p in children.procs if name != "broker"]
     watchers = {asyncio.ensure_future(p.wait()): name for name, p in children.procs
-                if name.startswith("agent")}
+                if name != "broker"}
     reader = asyncio.ensure_future(broker.stdout.readline())
     try:
         while True:
@@ -227,3 +223,43 @@ async def _follow(broker: asyncio.subprocess.Process, children: _Children, bar, 
             task.cancel()
     summary.setdefault("timing", {})["startup_s"] = startup_s
     return summary
+
+
+async def run_in_process(s: Scenario, *, robots_per_node: int | None = None, clock: str = "virtual",
+                         time_scale: float = 1.0, host: str = "127.0.0.1", run: str | None = None,
+                         record_trials: int | None = None, join_timeout: float = 10.0,
+                         step_timeout: float = 10.0):
+    """Broker and agent nodes as tasks of this event loop, over real Zenoh sessions.
+
+    The same code paths as the multi-process run (router session, client sessions, the wire,
+    the bridge), without process start-up: for tests and for comparing engines in a sweep.
+    Returns the Broker (its ``trials`` hold the TrialRecords, all recorded by default).
+    """
+    from swarm.agent import AgentNode
+    from world.broker import Broker
+    from world.transport import client_config, open_session, router_config
+
+    per = robots_per_node or s.robots
+    run = run or f"r{secrets.token_hex(4)}"
+    endpoint = f"tcp/{host}:{free_port(host)}"
+    router = open_session(router_config([endpoint]))
+    clients = []
+    try:
+        broker = Broker(router, s, run, clock=clock, time_scale=time_scale, join_timeout=join_timeout,
+                        step_timeout=step_timeout,
+                        record_trials=s.trials if record_trials is None else record_trials)
+        nodes = []
+        for first in range(0, s.robots, per):
+            client = open_session(client_config([endpoint]))
+            clients.append(client)
+            nodes.append(AgentNode(client, run, list(range(first, min(s.robots, first + per))),
+                                   join_timeout=join_timeout))
+        async with asyncio.TaskGroup() as group:
+            group.create_task(broker.run())
+            for node in nodes:
+                group.create_task(node.run())
+        return broker
+    finally:
+        for client in clients:
+            client.close()
+        router.close()
