@@ -156,9 +156,10 @@ def assert_same_run(left: Path, right: Path) -> None:
         if name == "stat_names":
             continue
         if name.endswith("_counters"):
-            # Only what the network model decides must match; wire totals may differ.
+            # What the network model decides must match; wire totals and garbage counts may
+            # differ (a run under attack drops more).
             names = list(a["stat_names"])
-            keep = [k for k, n in enumerate(names) if not n.startswith("wire_")]
+            keep = [k for k, n in enumerate(names) if not n.startswith("wire_") and n != "invalid"]
             assert np.array_equal(a[name][keep], b[name][keep]), name
         else:
             assert np.array_equal(a[name], b[name]), name
