@@ -832,7 +832,7 @@ def _findings(results: dict[str, SetResults], rows) -> list[str]:
     above, below, tie = _ldrt_vs_apf_points(results)
     if above + below + tie:
         lines.append(
-            f"- **LDRT against APF, the paper's central claim.** Under our defaults LDRT is "
+            f"- **LDRT against APF, point by point.** Under our defaults LDRT is "
             f"significantly above APF at {above}, below at {below} and level with it at {tie} of "
             f"the {above + below + tie} grid points of Figs. 5, 7, 8 and 9 (paired 95% CI).")
     g = results.get("sens-gains")
