@@ -94,6 +94,14 @@ class IdealResult:
     target_positions: np.ndarray | None = None  # float[trials, steps+1, m, 2] if recorded
 
 
+@njit(cache=True, inline="always")
+def _same(a, b) -> bool:
+    for i in range(a.shape[0]):
+        if a[i, 0] != b[i, 0] or a[i, 1] != b[i, 1]:
+            return False
+    return True
+
+
 @njit(cache=True)
 def simulate_trial(robot_pos, robot_vel, robot_heading, robot_turn, target_pos, target_vel,
                    search_table, key, steps, leg_steps, cp, dp, npar,
@@ -106,6 +114,7 @@ def simulate_trial(robot_pos, robot_vel, robot_heading, robot_turn, target_pos, 
     bad = np.zeros((n, n), dtype=np.bool_)
     sensed = np.zeros((n, m), dtype=np.bool_)
     force = np.zeros((n, 2))
+    last_pos = robot_pos.copy()
     if record:
         robot_track[0] = robot_pos
         target_track[0] = target_pos
@@ -122,7 +131,11 @@ def simulate_trial(robot_pos, robot_vel, robot_heading, robot_turn, target_pos, 
         apply_dynamics(robot_pos, robot_vel, robot_heading, robot_turn, force, dp)
         move_targets(target_pos, target_vel, dp.dt, size)
         obs_out[t] = observed_fraction(robot_pos, target_pos, cp.sensing_radius)
-        cov_out[t] = covered_area(robot_pos, cp.sensing_radius, size) / (size * size)
+        if t > 0 and _same(robot_pos, last_pos):
+            cov_out[t] = cov_out[t - 1]  # no robot moved (always so for SN): same union
+        else:
+            cov_out[t] = covered_area(robot_pos, cp.sensing_radius, size) / (size * size)
+            last_pos[:] = robot_pos
         if record:
             robot_track[t + 1] = robot_pos
             target_track[t + 1] = target_pos
