@@ -32,7 +32,8 @@ readings of the paper (docs/decisions.md has the reasons):
   eq. 8   repulsion beta*(d-cr) along the unit vector to the neighbour: a push, 0 at cr
   eq. 9   --attraction spring (default): alpha*d towards the target; literal: alpha*(d-sr)
           towards it (a push away inside sr, as printed); sign_flipped: alpha*(sr-d) towards it
-  eqs 3-4 densities exclude the robot itself; areas pi*cr^2 and pi*sr^2
+  eqs 3-4 densities exclude the robot itself; areas pi*cr^2 and pi*sr^2 (--density-area
+          common: both over pi*sr^2, so the weights are plain count ratios)
   search  no target sensed: steer to full speed along a heading from the robot's own stream,
           a new heading every --search-leg seconds; repulsion still acts
   targets --target-speed fixed (default, 2 m/s) or uniform in (0, max]
@@ -48,7 +49,7 @@ FLAG_OF_FIELD = {
     "sensing_radius": "--sensing-radius", "comm_radius": "--comm-radius",
     "duration": "--duration", "dt": "--dt", "seed": "--seed", "trials": "--trials",
     "alpha": "--alpha", "beta": "--beta", "attraction": "--attraction",
-    "dynamics": "--dynamics", "target_speed": "--target-speed", "search_leg": "--search-leg",
+    "dynamics": "--dynamics", "density_area": "--density-area", "target_speed": "--target-speed", "search_leg": "--search-leg",
     "arena_size": "--arena-size", "robot_max_speed": "--robot-max-speed",
     "target_max_speed": "--target-max-speed", "max_turn_rate": "--max-turn-rate",
     "network.loss": "--loss", "network.latency": "--latency", "network.jitter": "--jitter",
@@ -72,7 +73,7 @@ def fail(message: str) -> None:
 
 def mission_parser() -> OneLineParser:
     """The flags of a mission (the default command)."""
-    from world.config import ATTRACTIONS, DYNAMICS, STRATEGIES, TARGET_SPEEDS
+    from world.config import ATTRACTIONS, DENSITY_AREAS, DYNAMICS, STRATEGIES, TARGET_SPEEDS
 
     p = OneLineParser(
         prog="launch.py",
@@ -99,6 +100,8 @@ def mission_parser() -> OneLineParser:
     add("--beta", type=float, help="repulsion gain of eq. 8 (default 0.1)")
     add("--attraction", choices=ATTRACTIONS, help="reading of eq. 9 (default spring)")
     add("--dynamics", choices=DYNAMICS, help="robot motion model (default point_mass)")
+    add("--density-area", choices=DENSITY_AREAS,
+        help="LDRT densities over their own discs (pi cr^2, pi sr^2; default own) or one common disc")
     add("--target-speed", choices=TARGET_SPEEDS, help="fixed max speed or uniform in (0, max] (default fixed)")
     add("--search-leg", type=float, help="seconds per random-search heading (default 10)")
     add("--arena-size", type=float, help="side of the square arena in m (default 100)")
@@ -157,7 +160,7 @@ def scenario_from_args(args: argparse.Namespace):
 
     data = _load_config_file(args.config) if args.config else {}
     for field in ("robots", "targets", "strategy", "seed", "trials", "duration", "dt", "alpha", "beta",
-                  "attraction", "dynamics", "target_speed", "search_leg", "arena_size",
+                  "attraction", "dynamics", "density_area", "target_speed", "search_leg", "arena_size",
                   "robot_max_speed", "target_max_speed", "max_turn_rate"):
         value = getattr(args, field)
         if value is not None:

@@ -16,7 +16,8 @@ Readings of the paper (see docs/decisions.md):
   strongest where the target is about to leave the sensor; ``literal`` and ``sign_flipped``
   (``alpha * (sr - d)`` towards the target) are selectable;
 * densities (eqs. 3, 4) count neighbours without the robot itself over ``pi cr^2`` and
-  sensed targets over ``pi sr^2``;
+  sensed targets over ``pi sr^2`` (``density_area = "common"``: both over ``pi sr^2``, so the
+  weights are plain count ratios);
 * a robot that senses no target steers towards full speed along its search heading
   (swarm.search), still repelled by its neighbours.
 
@@ -48,6 +49,8 @@ class ControlParams(NamedTuple):
     comm_radius: float
     max_speed: float
     dt: float
+    robot_area_radius: float  # radius whose disc normalises the robot density (eq. 3)
+    target_area_radius: float  # radius whose disc normalises the target density (eq. 4)
 
 
 def control_params(scenario) -> ControlParams:
@@ -61,14 +64,22 @@ def control_params(scenario) -> ControlParams:
         comm_radius=float(scenario.comm_radius),
         max_speed=float(scenario.robot_max_speed),
         dt=float(scenario.dt),
+        # "own": each density over its own range's disc, as printed; "common": both over the
+        # sensing disc, so the weights are plain count ratios.
+        robot_area_radius=float(scenario.comm_radius if scenario.density_area == "own" else scenario.sensing_radius),
+        target_area_radius=float(scenario.sensing_radius),
     )
 
 
 @njit(cache=True, inline="always")
-def density_weights(n_robots: int, n_targets: int, sensing_radius: float, comm_radius: float):
-    """LDRT weights (c_R, c_T) from the local densities (eqs. 3, 4, 6, 7)."""
-    robot_density = n_robots / (math.pi * comm_radius * comm_radius)  # eq. 3
-    target_density = n_targets / (math.pi * sensing_radius * sensing_radius)  # eq. 4
+def density_weights(n_robots: int, n_targets: int, target_area_radius: float, robot_area_radius: float):
+    """LDRT weights (c_R, c_T) from the local densities (eqs. 3, 4, 6, 7).
+
+    The densities are counts over the discs of the given radii: pi cr^2 for robots and
+    pi sr^2 for targets as printed (``density_area = "own"``).
+    """
+    robot_density = n_robots / (math.pi * robot_area_radius * robot_area_radius)  # eq. 3
+    target_density = n_targets / (math.pi * target_area_radius * target_area_radius)  # eq. 4
     c_robot = robot_density / target_density if target_density != 0.0 else 1.0  # eq. 6
     c_target = target_density / robot_density if robot_density != 0.0 else 1.0  # eq. 7
     return c_robot, c_target
@@ -122,7 +133,7 @@ def control_force(own_pos, own_vel, nbr_pos, nbr_mask, tgt_pos, tgt_mask, search
         att_x += f * dx
         att_y += f * dy
     if p.strategy == LDRT:
-        c_robot, c_target = density_weights(n_robots, n_targets, p.sensing_radius, p.comm_radius)
+        c_robot, c_target = density_weights(n_robots, n_targets, p.target_area_radius, p.robot_area_radius)
     else:  # APF: fixed weight 1
         c_robot, c_target = 1.0, 1.0
     if n_targets == 0:

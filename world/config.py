@@ -16,6 +16,7 @@ import msgspec
 STRATEGIES = ("ldrt", "apf", "sn")
 ATTRACTIONS = ("spring", "literal", "sign_flipped")
 DYNAMICS = ("point_mass", "unicycle")
+DENSITY_AREAS = ("own", "common")
 TARGET_SPEEDS = ("fixed", "uniform")
 MAX_SEED = 2**63 - 1
 MAX_ENTITIES = 100_000
@@ -73,6 +74,7 @@ class Scenario(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     beta: float = 0.1
     attraction: str = "spring"  # one of ATTRACTIONS (reading of eq. 9)
     dynamics: str = "point_mass"  # one of DYNAMICS
+    density_area: str = "own"  # one of DENSITY_AREAS: eqs. 3-4 over pi cr^2 / pi sr^2, or one common area
     max_turn_rate: float = math.pi  # rad/s, unicycle only
     search_leg: float = 10.0  # seconds a random-search heading is kept
     seed: int = 0
@@ -120,6 +122,7 @@ def validate(s: Scenario) -> Scenario:
     _check(s.strategy in STRATEGIES, f"strategy must be one of {', '.join(STRATEGIES)}, got {s.strategy!r}")
     _check(s.attraction in ATTRACTIONS, f"attraction must be one of {', '.join(ATTRACTIONS)}, got {s.attraction!r}")
     _check(s.dynamics in DYNAMICS, f"dynamics must be one of {', '.join(DYNAMICS)}, got {s.dynamics!r}")
+    _check(s.density_area in DENSITY_AREAS, f"density_area must be one of {', '.join(DENSITY_AREAS)}, got {s.density_area!r}")
     _check(s.target_speed in TARGET_SPEEDS, f"target_speed must be one of {', '.join(TARGET_SPEEDS)}, got {s.target_speed!r}")
     for name in ("arena_size", "sensing_radius", "comm_radius", "robot_max_speed", "dt", "duration",
                  "max_turn_rate", "search_leg"):

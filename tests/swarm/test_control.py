@@ -11,9 +11,9 @@ from world.config import Scenario
 SR, CR, ALPHA, BETA = 15.0, 30.0, 0.2, 0.1
 
 
-def params(strategy="apf", attraction="spring"):
+def params(strategy="apf", attraction="spring", density_area="own"):
     return control_params(Scenario(strategy=strategy, attraction=attraction, sensing_radius=SR,
-                                   comm_radius=CR, alpha=ALPHA, beta=BETA))
+                                   comm_radius=CR, alpha=ALPHA, beta=BETA, density_area=density_area))
 
 
 def test_two_robots_repel_along_their_line_with_eq8_magnitude():
@@ -48,6 +48,14 @@ def test_ldrt_density_weights_with_one_neighbour_and_one_target():
     fx, fy = control_force_py([0, 0], [0, 0], [[d, 0]], [[0, e]], 0.0, params("ldrt"))
     assert fx == pytest.approx(c_robot * BETA * (d - CR))
     assert fy == pytest.approx(c_target * ALPHA * e)
+
+
+def test_common_density_area_gives_count_ratios():
+    d, e = 10.0, 5.0
+    # two targets, one neighbour: c_R = 1/2, c_T = 2
+    fx, fy = control_force_py([0, 0], [0, 0], [[d, 0]], [[0, e], [0, e]], 0.0, params("ldrt", density_area="common"))
+    assert fx == pytest.approx(0.5 * BETA * (d - CR))
+    assert fy == pytest.approx(2.0 * 2 * ALPHA * e)
 
 
 def test_density_weights_default_to_one_without_neighbours_or_targets():
