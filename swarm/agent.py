@@ -37,8 +37,8 @@ from swarm import wire
 from swarm.control import control_force, control_params
 from swarm.search import search_headings
 from world.config import Scenario
-from world.transport import (DATA, GONE, Inbox, Subscriptions, TransportError, client_config,
-                             declare_reliable_publisher, open_session)
+from world.transport import (ALIVE, DATA, GONE, LINK_DOWN, LINK_UP, Inbox, Subscriptions, TransportError,
+                             client_config, declare_reliable_publisher, open_session)
 
 _NO_ROWS = np.zeros((0, 2))
 _NO_MASK = np.zeros(0, dtype=np.bool_)
@@ -115,7 +115,7 @@ class AgentNode:
     """One Zenoh session driving ``robots``: join, then one task per robot until End."""
 
     def __init__(self, session: zenoh.Session, run: str, robots: list[int], *,
-                 node: str | None = None, join_timeout: float = 30.0,
+                 node: str | None = None, join_timeout: float = 30.0, link_grace: float = 3.0,
                  log: Callable[[str], None] | None = None) -> None:
         if not robots:
             raise ValueError("an agent node needs at least one robot id")
@@ -124,6 +124,9 @@ class AgentNode:
         self.robots = sorted(set(robots))
         self.node = node or f"n{os.getpid()}x{secrets.token_hex(3)}"
         self.join_timeout = float(join_timeout)
+        self.link_grace = float(link_grace)  # seconds without a link to the broker before giving up
+        self._link_lost_at: float | None = None
+        self._broker_seen = False  # its liveliness token appeared at least once
         self.log = log or (lambda line: print(line, file=sys.stderr, flush=True))
         self.welcome: wire.Welcome | None = None
         self.joined = asyncio.Event()  # set once the broker welcomed us
@@ -142,6 +145,7 @@ class AgentNode:
         try:
             subs.subscribe(wire.down_key(self.run_id, self.node))
             subs.watch_liveliness(wire.broker_token_key(self.run_id))
+            subs.watch_transports()
             subs.declare_token(wire.node_token_key(self.run_id, self.node))
             await self._join(inbox, join_publisher)
             join_publisher.undeclare()
@@ -184,11 +188,14 @@ class AgentNode:
             if loop.time() >= deadline:
                 raise AgentError(f"no answer from a broker on run {self.run_id!r} within "
                                  f"{self.join_timeout:g} s (robots {self.robots})")
+            if self._link_lost_at is not None and loop.time() > self._link_lost_at + self.link_grace:
+                raise AgentError(f"lost the connection to the broker for more than "
+                                 f"{self.link_grace:g} s while joining (the broker is gone?)")
             join_publisher.put(join)
             try:
                 async with asyncio.timeout(min(0.25, max(0.0, deadline - loop.time()))):
                     while self.welcome is None:
-                        msg = self._decode(await inbox.get(), before_welcome=True)
+                        msg = self._decode(await inbox.get())
                         if type(msg) is wire.Reject:
                             raise AgentError(f"broker rejected node {self.node}: {msg.reason}")
                         if type(msg) is wire.Welcome and msg.node == self.node:
@@ -200,10 +207,20 @@ class AgentNode:
             except TimeoutError:
                 continue
 
-    def _decode(self, item: tuple[str, str, bytes], before_welcome: bool = False) -> Any:
+    def _decode(self, item: tuple[str, str, bytes]) -> Any:
         kind, key, payload = item
+        if kind == LINK_DOWN and key == "router":
+            if self._link_lost_at is None:
+                self._link_lost_at = asyncio.get_running_loop().time()
+            return None
+        if kind == LINK_UP and key == "router":
+            self._link_lost_at = None
+            return None
+        if kind == ALIVE:
+            self._broker_seen = True
+            return None
         if kind == GONE:
-            if self.welcome is not None or not before_welcome:
+            if self._broker_seen:  # whatever we were doing, nobody is there to answer any more
                 raise AgentError("the broker is gone (its liveliness token vanished)")
             return None
         if kind != DATA:
@@ -220,7 +237,15 @@ class AgentNode:
         while True:
             item = inbox.get_nowait()
             if item is None:
-                item = await inbox.get()
+                if self._link_lost_at is None:
+                    item = await inbox.get()
+                else:
+                    try:
+                        async with asyncio.timeout_at(self._link_lost_at + self.link_grace):
+                            item = await inbox.get()
+                    except TimeoutError:
+                        raise AgentError(f"lost the connection to the broker for more than "
+                                         f"{self.link_grace:g} s (the broker is gone?)") from None
             msg = self._decode(item)
             t = type(msg)
             if t is wire.Sensing:
@@ -334,7 +359,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--run-id", default="default", help="run id of the broker (default 'default')")
     p.add_argument("--node", help="name of this agent node (default: generated)")
     p.add_argument("--join-timeout", type=float, default=30.0, help="seconds to wait for the broker")
-    p.add_argument("--connect-timeout", type=float, default=5.0, help="seconds to reach the endpoint")
+    p.add_argument("--connect-timeout", type=float,
+                   help="seconds to keep trying to reach the endpoint (default: the join timeout)")
+    p.add_argument("--link-grace", type=float, default=3.0,
+                   help="seconds the link to the broker may stay down before the agent gives up (default 3)")
     p.add_argument("--zenoh-config", help="Zenoh JSON5 config file to start from (TLS, auth, ...)")
     p.add_argument("--agents-per-process", type=int, default=0, metavar="K",
                    help="split the ids into processes of K robots each (default: all in this one); "
@@ -427,10 +455,12 @@ def _run_spawned(args: argparse.Namespace, chunks: list[list[int]]) -> int:
     import subprocess
 
     base = [sys.executable, sys.argv[0], "agent", "--run-id", args.run_id,
-            "--join-timeout", repr(args.join_timeout), "--connect-timeout", repr(args.connect_timeout),
+            "--join-timeout", repr(args.join_timeout), "--link-grace", repr(args.link_grace),
             "--exit-with-parent"]
     for endpoint in args.connect:
         base += ["--connect", endpoint]
+    if args.connect_timeout is not None:
+        base += ["--connect-timeout", repr(args.connect_timeout)]
     if args.zenoh_config:
         base += ["--zenoh-config", args.zenoh_config]
     procs = [subprocess.Popen(base + ["--ids", ",".join(map(str, chunk))]) for chunk in chunks]
@@ -472,7 +502,8 @@ async def _agent_main(args: argparse.Namespace, ids: list[int]) -> int:
     main_task = asyncio.current_task()
     loop.add_signal_handler(signal.SIGTERM, main_task.cancel)
     try:
-        config = client_config(args.connect, timeout_ms=int(args.connect_timeout * 1000),
+        connect_timeout = args.join_timeout if args.connect_timeout is None else args.connect_timeout
+        config = client_config(args.connect, timeout_ms=int(connect_timeout * 1000),
                                config_file=args.zenoh_config)
         session = await asyncio.to_thread(open_session, config)
     except (TransportError, zenoh.ZError) as exc:
@@ -480,7 +511,8 @@ async def _agent_main(args: argparse.Namespace, ids: list[int]) -> int:
               file=sys.stderr)
         return 1
     try:
-        node = AgentNode(session, args.run_id, ids, node=args.node, join_timeout=args.join_timeout)
+        node = AgentNode(session, args.run_id, ids, node=args.node, join_timeout=args.join_timeout,
+                         link_grace=args.link_grace)
         reason = await node.run()
     except AgentError as exc:
         print(f"launch.py agent: error: {exc}", file=sys.stderr)

@@ -77,8 +77,13 @@ def open_session(config: zenoh.Config) -> zenoh.Session:
     try:
         return zenoh.open(config)
     except zenoh.ZError as exc:
-        first_line = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise TransportError(first_line) from None
+        raise TransportError(one_line(exc)) from None
+
+
+def one_line(exc: BaseException) -> str:
+    """A Zenoh error as one line, without the Rust source location it carries."""
+    text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    return text.split(" at /", 1)[0].rstrip(". ") or type(exc).__name__
 
 
 def declare_reliable_publisher(session: zenoh.Session, key: str) -> zenoh.Publisher:
@@ -90,8 +95,9 @@ def declare_reliable_publisher(session: zenoh.Session, key: str) -> zenoh.Publis
     )
 
 
-DATA, ALIVE, GONE = "data", "alive", "gone"
-"""Inbox item kinds: a published payload, a liveliness token appearing, one disappearing."""
+DATA, ALIVE, GONE, LINK_UP, LINK_DOWN = "data", "alive", "gone", "link_up", "link_down"
+"""Inbox item kinds: a published payload, a liveliness token appearing / disappearing, a
+transport to another Zenoh node (key: its role, e.g. "router") opening / closing."""
 
 
 class Inbox:
@@ -142,6 +148,11 @@ class Inbox:
         kind = GONE if sample.kind == zenoh.SampleKind.DELETE else ALIVE
         self.push(kind, str(sample.key_expr), b"")
 
+    def transport_callback(self, event: Any) -> None:
+        """A Zenoh transport-events callback: LINK_UP / LINK_DOWN with the peer's role as key."""
+        kind = LINK_DOWN if event.kind == zenoh.SampleKind.DELETE else LINK_UP
+        self.push(kind, str(event.transport.whatami).rsplit(".", 1)[-1].lower(), b"")
+
     def _wake(self) -> None:
         with self._lock:
             self._wake_scheduled = False
@@ -187,6 +198,12 @@ class Subscriptions:
         """Deliver ALIVE/GONE items for liveliness tokens on ``key``, present ones included."""
         self._declared.append(self._session.liveliness().declare_subscriber(
             key, self._inbox.liveliness_callback, history=True))
+
+    def watch_transports(self) -> None:
+        """Deliver LINK_UP/LINK_DOWN items as this session's transports open and close
+        (a client notices its router vanish within milliseconds this way)."""
+        self._declared.append(self._session.info.declare_transport_events_listener(
+            self._inbox.transport_callback, history=True))
 
     def declare_token(self, key: str) -> None:
         """Declare this session's liveliness token ``key`` (gone when the session closes)."""
