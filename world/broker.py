@@ -843,8 +843,7 @@ async def serve_mission(scenario: Scenario, listen: list[str], run: str, out_dir
         "listen": listen, "run_id": run, "wire_schema": wire.SCHEMA_VERSION})
     opened = time.perf_counter()
     timing: dict[str, float] = {}
-    bar = tqdm(total=scenario.trials * scenario.steps, desc=f"{scenario.strategy} networked",
-               unit="tick", file=sys.stderr, disable=not progress or events, leave=False)
+    bar = None
 
     def on_event(name: str, data: Any) -> None:
         if name == "tick":
@@ -865,6 +864,8 @@ async def serve_mission(scenario: Scenario, listen: list[str], run: str, out_dir
     except Exception:
         writer.close()
         raise
+    bar = tqdm(total=scenario.trials * scenario.steps, desc=f"{scenario.strategy} networked",
+               unit="tick", file=sys.stderr, disable=not progress or events, leave=False)
     try:
         emitter.emit("listening", endpoints=listen, run=run)
         warm_up(scenario)  # agents connect meanwhile; their Joins wait in the inbox
