@@ -279,9 +279,9 @@ async def test_join_timeout_names_the_missing_robots():
         with pytest.raises(BrokerError, match=r"robot\(s\) 2, 4 never joined"):
             await broker.run()
         # the agent is told why and stops
-        with pytest.raises(Exception):
-            async with asyncio.timeout(5):
-                await node_task
+        async with asyncio.timeout(5):
+            reason = await node_task
+        assert "2, 4 never joined" in reason
     finally:
         if node_task is not None:
             node_task.cancel()
