@@ -23,9 +23,18 @@ Two clocks, one logic (like SimPy's real-time environment, only the waiting diff
   own timer with whatever arrived, and a command that misses the end of the tick is not
   applied. Real network and scheduling effects enter: not deterministic.
 
-Every incoming message is decoded with the typed schema (swarm.wire) and checked (known node,
-its own robots, the current trial/tick/step, its true position, requests it really received,
-finite forces); anything else is dropped and counted under ``invalid`` by reason.
+Every incoming message is decoded with the typed schema (swarm.wire) and checked (size, known
+node, its own robots, the current trial/tick/step, its true position, requests it really
+received, finite forces); anything else is dropped and counted under ``invalid`` by reason.
+
+Faults (docs/hosts.md): a robot whose node disconnects (its liveliness token goes: a killed
+process, ~2 ms) or leaves, or that misses the ``deadline`` (wall seconds; default 2) of a step,
+is marked *failed*: it stops (force and velocity zero), gets nothing more, its messages are
+dropped, it no longer counts for observation and coverage, and the run goes on. Every failure
+is recorded (robot, trial, tick, simulated and wall time, reason) in ``Broker.failures``. With
+the virtual clock a failure is final; with the wall clock a robot that fell silent
+("unresponsive": frozen, or its link down) keeps receiving its sensing and is resumed, also
+recorded, as soon as a message from it arrives again.
 """
 
 from __future__ import annotations
@@ -72,6 +81,7 @@ STAT_NAMES = COUNTER_NAMES + (
 _STAT_INDEX = {name: k for k, name in enumerate(STAT_NAMES)}
 
 CLOCKS = ("virtual", "wall")
+DEFAULT_DEADLINE_S = 2.0  # wall seconds a step waits for a live robot before it is failed
 
 
 class BrokerError(RuntimeError):
@@ -82,10 +92,11 @@ class BrokerError(RuntimeError):
 
 
 @njit(cache=True)
-def request_fates(pos, senders, bad, key, tick, p, delivered, delay, counters):
+def request_fates(pos, senders, bad, key, tick, p, delivered, delay, counters, alive):
     """Decide every request of ``senders`` (int[k]) this tick; fill rows of delivered/delay.
 
-    delivered: bool[n, n], delay: float[n, n] ([sender, receiver]); counters: int64 stats.
+    delivered: bool[n, n], delay: float[n, n] ([sender, receiver]); counters: int64 stats;
+    alive: bool[n], False for failed robots (they receive nothing, as if absent).
     The range test is the same expression as world.network.known_neighbours'.
     """
     n = pos.shape[0]
@@ -94,7 +105,7 @@ def request_fates(pos, senders, bad, key, tick, p, delivered, delay, counters):
         i = senders[s]
         for j in range(n):
             delivered[i, j] = False
-            if j == i:
+            if j == i or not alive[j]:
                 continue
             dx = pos[j, 0] - pos[i, 0]
             dy = pos[j, 1] - pos[i, 1]
@@ -199,7 +210,7 @@ class Broker:
 
     def __init__(self, session: zenoh.Session, scenario: Scenario, run: str, *,
                  clock: str = "virtual", time_scale: float = 1.0, join_timeout: float = 30.0,
-                 step_timeout: float = 10.0, record_trials: int = 1,
+                 step_timeout: float = DEFAULT_DEADLINE_S, record_trials: int = 1,
                  on_event: Callable[[str, Any], None] | None = None,
                  log: Callable[[str], None] | None = None) -> None:
         if clock not in CLOCKS:
@@ -212,7 +223,7 @@ class Broker:
         self.clock = clock
         self.time_scale = float(time_scale)
         self.join_timeout = float(join_timeout)
-        self.step_timeout = float(step_timeout)
+        self.step_timeout = float(step_timeout)  # the deadline: a robot later than this fails
         self.record_trials = int(record_trials)
         self.on_event = on_event or (lambda name, data: None)
         self.log = log or (lambda line: print(line, file=sys.stderr, flush=True))
@@ -231,6 +242,13 @@ class Broker:
         self._suppressed_logs = 0
         self._inbox: Inbox | None = None
         self._tick_commands: dict[int, tuple[float, float]] = {}
+        self.failures: list[dict[str, Any]] = []  # failed and resumed, in order
+        self.failed: dict[int, str] = {}  # robot id -> reason, while failed
+        self._alive = np.ones(scenario.robots, dtype=np.bool_)
+        self._last_heard = np.zeros(scenario.robots)  # wall clock: loop time of last message
+        self._trial = self._tick = 0
+        # Generous for any honest message (a node's batch for all robots), cheap to refuse.
+        self.max_payload = 4096 + 256 * scenario.robots
 
     # ---- entry point ---------------------------------------------------------------------
 
@@ -318,6 +336,9 @@ class Broker:
                                       time_scale=self.time_scale))
 
     def _reject(self, node_name: str, reason: str) -> None:
+        self._stats[_STAT_INDEX["invalid"]] += 1
+        self.invalid_total += 1
+        self.invalid_reasons["join_rejected"] += 1
         self._note(f"rejected node {node_name}: {reason}")
         publisher = declare_reliable_publisher(self.session, wire.down_key(self.run_id, node_name))
         try:
@@ -378,11 +399,15 @@ class Broker:
                     node.left = True
                     return
                 if self.running:
-                    raise BrokerError(f"node {name} (robot(s) {_ranges(node.robots)}) disconnected")
+                    node.left = True  # gone: no goodbye will come
+                    self._fail(node.robots, "disconnected")
+                    return
                 self._note(f"node {name} disconnected before the start; its robots are free again")
                 self._drop_node(name)
             return
         self._wire_received += 1
+        if len(payload) > self.max_payload:
+            return self._invalid("oversized", f"{len(payload)} bytes on {key}")
         try:
             msg = wire.decode_up(payload)
         except wire.DecodeErrors as exc:
@@ -400,7 +425,7 @@ class Broker:
                 return self._invalid("wrong_node", f"{msg.node} on {key}")
             node.left = True
             if self.running:
-                raise BrokerError(f"node {node.name} (robot(s) {_ranges(node.robots)}) left")
+                self._fail(node.robots, "left")
             return
         if type(msg) is wire.Join:
             return self._invalid("join_on_up_key", key)
@@ -432,6 +457,15 @@ class Broker:
                                                    f"{sorted(set(robots) - node.robot_set)}")
         if len(set(robots)) != len(robots):
             return self._invalid("duplicate", "one robot twice in a message")
+        if self.failed:
+            down = [r for r in robots if r in self.failed]
+            if down and self.clock == "wall" and not node.left and all(
+                    self.failed[r] == "unresponsive" for r in down):
+                self._resume(down)  # wall clock: it speaks again (unfrozen, link back)
+            elif down:
+                return self._invalid("failed_robot", f"robot(s) {_ranges(down)} failed")
+        if self.clock == "wall":
+            self._last_heard[robots] = asyncio.get_running_loop().time()
         if type(msg) is wire.Commands:
             self._on_commands(step, entries)
             return
@@ -497,9 +531,11 @@ class Broker:
 
     async def _barrier(self, kind: type, trial: int, tick: int) -> dict[int, Any]:
         """Virtual clock: wait until every robot sent its ``kind`` message for this tick."""
-        step = _Step(kind, trial, tick, set(range(self.s.robots)))
+        step = _Step(kind, trial, tick, set(np.flatnonzero(self._alive).tolist()))
         self._step = step
         inbox = self._inbox
+        if not step.pending:  # every robot failed: still let the loop breathe each step
+            await asyncio.sleep(0)
         try:
             async with asyncio.timeout(self.step_timeout):
                 while step.pending:
@@ -508,10 +544,48 @@ class Broker:
                         item = await inbox.get()
                     self._handle(item)
         except TimeoutError:
-            raise BrokerError(
-                f"no {kind.__name__} from robot(s) {_ranges(sorted(step.pending))} within "
-                f"{self.step_timeout:g} s (trial {trial}, tick {tick})") from None
+            self._fail(sorted(step.pending), "unresponsive",
+                       f"no {kind.__name__} within {self.step_timeout:g} s")
         return step.entries
+
+    # ---- failures ------------------------------------------------------------------------
+
+    def _fail(self, robots, reason: str, detail: str = "") -> None:
+        """Mark ``robots`` failed (see the module docstring) and record it."""
+        robots = [r for r in robots if r not in self.failed]
+        if not robots:
+            return
+        for r in robots:
+            self.failed[r] = reason
+            self._alive[r] = False
+            self._record(r, reason)
+        if self._step is not None:
+            self._step.pending.difference_update(robots)
+        self.log(f"broker: robot(s) {_ranges(robots)} failed ({reason}"
+                 f"{': ' + detail if detail else ''}) at trial {self._trial} tick {self._tick}")
+
+    def _resume(self, robots) -> None:
+        """Wall clock: robots that were unresponsive speak again."""
+        for r in robots:
+            del self.failed[r]
+            self._alive[r] = True
+            self._record(r, "resumed")
+        self.log(f"broker: robot(s) {_ranges(robots)} resumed at trial {self._trial} "
+                 f"tick {self._tick}")
+
+    def _record(self, robot: int, reason: str) -> None:
+        event = {"robot": int(robot), "reason": reason, "trial": self._trial, "tick": self._tick,
+                 "time": self._tick * self.s.dt, "wall_time": time.time()}
+        self.failures.append(event)
+        self.on_event("failure", event)
+
+    def _check_silence(self) -> None:
+        """Wall clock: robots silent for longer than the deadline are unresponsive."""
+        now = asyncio.get_running_loop().time()
+        silent = np.flatnonzero(self._alive & (now - self._last_heard > self.step_timeout))
+        if silent.size:
+            self._fail(silent.tolist(), "unresponsive",
+                       f"silent for more than {self.step_timeout:g} s")
 
     # ---- outgoing ------------------------------------------------------------------------
 
@@ -544,15 +618,19 @@ class Broker:
         sensed_targets(pos, tpos, self.s.sensing_radius, sensed)
         now = tick * self.s.dt
         batch = []
+        failed = self.failed
         for node in self.nodes.values():
             items = []
             for i in node.robots:
+                if failed and i in failed and (self.clock == "virtual" or failed[i] != "unresponsive"):
+                    continue
                 ids = np.flatnonzero(sensed[i])
                 items.append(wire.RobotSensing(
                     robot=i, x=float(pos[i, 0]), y=float(pos[i, 1]), vx=float(vel[i, 0]),
                     vy=float(vel[i, 1]), heading=float(heading[i]), target_ids=ids.tolist(),
                     target_x=tpos[ids, 0].tolist(), target_y=tpos[ids, 1].tolist()))
-            batch.append((node, wire.Sensing(trial=trial, tick=tick, time=now, robots=items)))
+            if items:
+                batch.append((node, wire.Sensing(trial=trial, tick=tick, time=now, robots=items)))
         self._send_all(batch)
 
     def _heard(self, robot: int, senders: np.ndarray, arrival: np.ndarray) -> wire.Heard:
@@ -597,12 +675,21 @@ class Broker:
         started = time.perf_counter()
         run_tick = self._virtual_tick if self.clock == "virtual" else self._wall_tick
         next_start = asyncio.get_running_loop().time()
+        self._trial = trial
         for t in range(steps):
+            self._tick = t
             next_start = await run_tick(trial, t, next_start)
+            if self.failed:  # failed robots stop where they are
+                down = np.flatnonzero(~self._alive)
+                self._force[down] = 0.0
+                self._vel[down] = 0.0
+                self._turn[down] = 0.0
             apply_dynamics(self._pos, self._vel, self._heading, self._turn, self._force, self._dpar)
             move_targets(self._tpos, self._tvel, s.dt, s.arena_size)
-            obs[t] = observed_fraction(self._pos, self._tpos, s.sensing_radius)
-            cov[t] = covered_area(self._pos, s.sensing_radius, s.arena_size) / (s.arena_size * s.arena_size)
+            # Failed robots no longer observe or cover anything.
+            live = self._pos if not self.failed else self._pos[self._alive]
+            obs[t] = observed_fraction(live, self._tpos, s.sensing_radius)
+            cov[t] = covered_area(live, s.sensing_radius, s.arena_size) / (s.arena_size * s.arena_size)
             if record:
                 robot_track[t + 1] = self._pos
                 target_track[t + 1] = self._tpos
@@ -623,13 +710,15 @@ class Broker:
         self._stats[_STAT_INDEX["requests_sent"]] += len(requests)
         senders = np.fromiter(sorted(requests), dtype=np.int64, count=len(requests))
         request_fates(self._pos, senders, self._bad, self._key, t, self._npar, self._delivered,
-                      self._delay, self._stats)
+                      self._delay, self._stats, self._alive)
         delivered, delay = self._delivered, self._delay
         batch = []
+        alive = self._alive
         for node in self.nodes.values():
             items = [self._heard(j, np.flatnonzero(delivered[:, j]), delay[delivered[:, j], j])
-                     for j in node.robots]
-            batch.append((node, wire.RequestDelivery(trial=trial, tick=t, robots=items)))
+                     for j in node.robots if alive[j]]
+            if items:
+                batch.append((node, wire.RequestDelivery(trial=trial, tick=t, robots=items)))
         self._send_all(batch)
         self._answered = {}
         responses = await self._barrier(wire.Responses, trial, t)
@@ -652,9 +741,11 @@ class Broker:
         for node in self.nodes.values():
             items = []
             for i in node.robots:
-                js = np.flatnonzero(known[i])
-                items.append(self._heard(i, js, known_at[i, js]))
-            batch.append((node, wire.ResponseDelivery(trial=trial, tick=t, robots=items)))
+                if alive[i]:
+                    js = np.flatnonzero(known[i])
+                    items.append(self._heard(i, js, known_at[i, js]))
+            if items:
+                batch.append((node, wire.ResponseDelivery(trial=trial, tick=t, robots=items)))
         self._send_all(batch)
         commands = await self._barrier(wire.Commands, trial, t)
         force = self._force
@@ -678,6 +769,9 @@ class Broker:
         self._tick_start = loop.time()
         self._decision_at = self._tick_start + s.network.decision_time / self.time_scale
         advance_links(self._bad, self._key, t, self._npar)
+        if t == 0 and trial == 0:
+            self._last_heard[:] = self._tick_start  # the deadline counts from the start
+        self._check_silence()
         self._delivered[:] = False
         self._requested: set[int] = set()
         self._answered = {}
@@ -712,7 +806,7 @@ class Broker:
         senders = np.asarray([e.robot for e in entries], dtype=np.int64)
         self._requested.update(senders.tolist())
         request_fates(self._pos, senders, self._bad, self._key, self._step.tick, self._npar,
-                      self._delivered, self._delay, self._stats)
+                      self._delivered, self._delay, self._stats, self._alive)
         step = self._step
         for i in senders:
             for j in np.flatnonzero(self._delivered[i]):
@@ -738,8 +832,8 @@ class Broker:
                      receiver, sender)
 
     def _deliver_one(self, step: _Step, kind: type, receiver: int, sender: int) -> None:
-        if self._step is not step or not self.running:
-            return  # the tick is over
+        if self._step is not step or not self.running or not self._alive[receiver]:
+            return  # the tick is over, or the receiver failed meanwhile
         now = asyncio.get_running_loop().time()
         arrival = (now - self._tick_start) * self.time_scale  # simulated s after tick start
         if kind is wire.ResponseDelivery and now > self._decision_at:
@@ -768,7 +862,8 @@ def warm_up(s: Scenario) -> None:
     counters = np.zeros(len(STAT_NAMES), dtype=np.int64)
     key = np.uint64(w.network_key)
     advance_links(bad, key, 0, npar)
-    request_fates(w.robot_pos, np.arange(2, dtype=np.int64), bad, key, 0, npar, delivered, delay, counters)
+    request_fates(w.robot_pos, np.arange(2, dtype=np.int64), bad, key, 0, npar, delivered, delay, counters,
+                  np.ones(2, dtype=np.bool_))
     response_fates(np.zeros(1, dtype=np.int64), np.ones(1, dtype=np.int64), bad, key, 0, npar, delay,
                    np.zeros(1, dtype=np.bool_), np.zeros(1), counters)
     sensed_targets(w.robot_pos, w.target_pos, tiny.sensing_radius, np.zeros((2, 1), dtype=np.bool_))
@@ -858,6 +953,8 @@ async def serve_mission(scenario: Scenario, listen: list[str], run: str, out_dir
             row = data.row()
             writer.add_trial(row)
             emitter.emit("trial", row=row)
+        elif name == "failure":
+            emitter.emit("failure", **data)
 
     try:
         session = open_session(router_config(listen, config_file=zenoh_config))
@@ -893,6 +990,8 @@ async def serve_mission(scenario: Scenario, listen: list[str], run: str, out_dir
     summary = writer.finish({
         "messages": totals,
         "invalid_reasons": dict(broker.invalid_reasons),
+        "failures": broker.failures,  # robot, reason, trial, tick, time, wall_time
+        "deadline_s": broker.step_timeout,
         "clock": clock,
         "time_scale": time_scale,
         "deterministic": deterministic,
@@ -943,8 +1042,9 @@ def broker_parser():
         help="Zenoh endpoint to listen on (repeatable; default tcp/127.0.0.1:7447)")
     add("--run-id", default="default", help="run id namespacing the key expressions (default 'default')")
     add("--join-timeout", type=float, default=30.0, help="seconds to wait for every robot to join (default 30)")
-    add("--step-timeout", type=float, default=10.0,
-        help="virtual clock: seconds to wait for a step's messages before aborting (default 10)")
+    add("--deadline", "--step-timeout", dest="step_timeout", type=float, default=DEFAULT_DEADLINE_S,
+        help=f"wall seconds a robot may stay silent (virtual clock: per step) before it is marked "
+             f"failed and the run goes on without it (default {DEFAULT_DEADLINE_S:g})")
     add("--zenoh-config", help="Zenoh JSON5 config file to start from (TLS, auth, ...)")
     add("--record", metavar="FILE.npz", help="save series, counters and trajectories of recorded trials")
     add("--record-trials", type=int, default=1, help="how many trials (from 0) to record (default 1)")

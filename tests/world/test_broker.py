@@ -290,7 +290,7 @@ async def test_join_timeout_names_the_missing_robots():
 
 
 @pytest.mark.timeout(60)
-async def test_a_killed_agent_fails_the_run_instead_of_hanging():
+async def test_a_killed_agent_is_marked_failed_instead_of_hanging():
     s = Scenario(robots=3, targets=3, duration=100000.0)
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     router = open_session(router_config([endpoint]))
@@ -298,10 +298,13 @@ async def test_a_killed_agent_fails_the_run_instead_of_hanging():
                               "--ids", "0-2", "--run-id", "kill"], cwd=ROOT, stderr=subprocess.PIPE)
     try:
         ticking = asyncio.Event()
+        all_failed = asyncio.Event()
 
         def on_event(name, data):
             if name == "tick" and data[1] == 20:
                 ticking.set()
+            if name == "failure" and len(broker.failures) == 3:
+                all_failed.set()
 
         broker = Broker(router, s, "kill", join_timeout=30, step_timeout=30, on_event=on_event,
                         log=lambda line: None)
@@ -309,9 +312,14 @@ async def test_a_killed_agent_fails_the_run_instead_of_hanging():
         async with asyncio.timeout(30):
             await ticking.wait()
         agent.send_signal(signal.SIGKILL)
-        with pytest.raises(BrokerError, match="disconnected"):
-            async with asyncio.timeout(10):  # liveliness notices within milliseconds
-                await running
+        async with asyncio.timeout(10):  # liveliness notices within milliseconds
+            await all_failed.wait()
+        assert [(f["robot"], f["reason"]) for f in broker.failures] == [
+            (0, "disconnected"), (1, "disconnected"), (2, "disconnected")]
+        assert not running.done()  # the run goes on without them (issue 5)
+        running.cancel()
+        with pytest.raises(asyncio.CancelledError):
+            await running
     finally:
         agent.kill()
         agent.wait()

@@ -3,16 +3,19 @@ recorded outcome (docs/hosts.md)."""
 
 from __future__ import annotations
 
+import json
 import signal
 import subprocess
 import time
 
+import numpy as np
 import pytest
 
 from tests.netns import netns_lab  # noqa: F401 (fixture)
-from tests.world.missions import missions  # noqa: F401 (fixture)
+from tests.world.missions import load_record, missions  # noqa: F401 (fixture)
 
 LONG = ["--robots", "6", "--targets", "6", "--seed", "5", "--duration", "100000"]
+MISSION = ["--robots", "6", "--targets", "6", "--seed", "5", "--duration", "300"]
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -45,3 +48,63 @@ def test_broker_killed_every_agent_exits_with_a_clear_error_within_5_s(netns_lab
     # No process is left on the agent hosts.
     for name in ("agents-a", "agents-b"):
         assert namespace_pids(lab[name]) == [], f"processes left on {name}"
+
+
+def split_run(lab, missions, out, *extra):
+    """Broker on "broker", robots 0-2 on "agents-a", 3-5 on "agents-b"; wait for tick 30."""
+    endpoint = f"tcp/{lab['broker'].address}:7447"
+    broker = missions.broker(endpoint, MISSION, out, *extra, host=lab["broker"])
+    broker.wait_event(lambda e: e.get("event") == "listening", 30)
+    victim = missions.agent(endpoint, "0-2", host=lab["agents-a"])
+    other = missions.agent(endpoint, "3-5", host=lab["agents-b"])
+    broker.wait_tick(30)
+    return broker, victim, other
+
+
+def assert_recorded(out, summary, reason: str, robots=(0, 1, 2)) -> dict:
+    """The failure is in the summary (also on disk), the results were written, and the
+    failed robots stood still from the failure on while the others kept moving."""
+    failures = [f for f in summary["failures"] if f["reason"] == reason]
+    assert sorted(f["robot"] for f in failures) == list(robots), summary["failures"]
+    on_disk = json.loads((out / "summary.json").read_text())
+    assert on_disk["failures"] == summary["failures"]
+    assert (out / "trials.csv").read_text().count("\n") == 2  # header + the trial
+    tick = max(f["tick"] for f in failures)
+    track = load_record(out.with_suffix(".npz"))["t0_robot_positions"]
+    after = track[tick + 1:]
+    assert np.all(after[:, list(robots)] == after[0, list(robots)]), "a failed robot moved"
+    others = [r for r in range(track.shape[1]) if r not in robots]
+    assert np.any(after[:, others] != after[0, others]), "the others stopped too"
+    return failures[0]
+
+
+def test_agent_killed_its_robots_fail_and_the_run_completes(netns_lab, missions, tmp_path):
+    lab = netns_lab(["broker", "agents-a", "agents-b"])
+    out = tmp_path / "killed"
+    broker, victim, other = split_run(lab, missions, out)
+    killed = time.time()
+    victim.popen.send_signal(signal.SIGKILL)
+    summary = broker.summary()
+    assert broker.wait(30) == 0 and other.wait(10) == 0
+    failure = assert_recorded(out, summary, "disconnected")
+    print(f"SIGKILL noticed {failure['wall_time'] - killed:.4f} s later")
+    assert summary["observation"] >= 0 and len(summary["failures"]) == 3
+
+
+def test_agent_frozen_its_robots_fail_within_the_deadline(netns_lab, missions, tmp_path):
+    deadline = 1.0
+    lab = netns_lab(["broker", "agents-a", "agents-b"])
+    out = tmp_path / "frozen"
+    broker, victim, other = split_run(lab, missions, out, "--deadline", str(deadline))
+    stopped = time.time()
+    victim.popen.send_signal(signal.SIGSTOP)
+    try:
+        summary = broker.summary()
+        assert broker.wait(30) == 0 and other.wait(10) == 0
+    finally:
+        victim.popen.send_signal(signal.SIGCONT)
+    failure = assert_recorded(out, summary, "unresponsive")
+    noticed = failure["wall_time"] - stopped
+    print(f"SIGSTOP noticed {noticed:.3f} s later (deadline {deadline} s)")
+    assert summary["deadline_s"] == deadline
+    assert noticed <= deadline + 1.0, f"noticed after {noticed:.2f} s"

@@ -127,15 +127,17 @@ def test_ten_thousand_hostile_messages_change_nothing(missions, tmp_path):
     # Nothing obeyed: the same trajectories, series and delivery counters as the clean run.
     assert_same_run(tmp_path / "clean.npz", tmp_path / "attacked.npz")
     assert attacked["observation"] == clean["observation"]
-    # Everything counted: each hostile message (bar the joins, answered with a Reject) is
-    # one invalid message of the run. The attack ended well before the mission did, so the
-    # broker has taken in all of it by the last tick.
+    # Everything counted: each hostile message is one invalid message of the run (a bad join
+    # is answered with a Reject and counted as join_rejected). The attack ended well before
+    # the mission did, so the broker has taken in all of it by the last tick.
     assert attacker.finished_at_tick is not None and attacker.finished_at_tick < STEPS - 50
     reasons = attacked["invalid_reasons"]
     print(f"sent {attacker.sent} (done by tick {attacker.finished_at_tick}); broker counted "
           f"{attacked['messages']['invalid']} invalid: {reasons}")
     assert clean["messages"]["invalid"] == 0
-    assert attacked["messages"]["invalid"] == sent - attacker.sent["bad_join"], reasons
+    assert attacked["messages"]["invalid"] == sent, reasons
+    assert reasons["join_rejected"] == attacker.sent["bad_join"]
+    assert reasons["oversized"] == attacker.sent["oversized"]  # refused before decoding
     # Logged at a rate limit: a line per second at most, not one per message.
     lines = [line for line in broker.stderr if "broker:" in line]
     assert len(lines) <= 2 + attacked["timing"]["broker_total_s"], lines[-5:]
