@@ -108,3 +108,43 @@ def test_agent_frozen_its_robots_fail_within_the_deadline(netns_lab, missions, t
     print(f"SIGSTOP noticed {noticed:.3f} s later (deadline {deadline} s)")
     assert summary["deadline_s"] == deadline
     assert noticed <= deadline + 1.0, f"noticed after {noticed:.2f} s"
+
+
+@pytest.mark.slow
+def test_wall_clock_run_survives_a_5_s_cable_cut_and_the_agents_resume(netns_lab, missions,
+                                                                       tmp_path):
+    lab = netns_lab(["broker", "agents-a", "agents-b"])
+    out = tmp_path / "cut"
+    endpoint = f"tcp/{lab['broker'].address}:7447"
+    wall = ["--robots", "6", "--targets", "6", "--seed", "5", "--duration", "300",
+            "--clock", "wall", "--time-scale", "20"]  # 20 ticks per wall second
+    broker = missions.broker(endpoint, wall, out, host=lab["broker"])
+    broker.wait_event(lambda e: e.get("event") == "listening", 30)
+    cut_off = missions.agent(endpoint, "0-2", host=lab["agents-a"])
+    other = missions.agent(endpoint, "3-5", host=lab["agents-b"])
+    broker.wait_tick(40)
+    lab["agents-a"].link_down()
+    unplugged = time.time()
+    # The broker notices the silence (default deadline 2 s) while the cable is out.
+    broker.wait_event(lambda e: e.get("event") == "failure" and e["reason"] == "unresponsive",
+                      10)
+    remaining = 5.0 - (time.time() - unplugged)
+    time.sleep(max(0.0, remaining))  # the fault itself is a span of wall time: 5 s out
+    lab["agents-a"].link_up()
+    plugged = time.time()
+    resumed = broker.wait_event(lambda e: e.get("event") == "failure"
+                                and e["reason"] == "resumed", 30)
+    summary = broker.summary()
+    assert broker.wait(30) == 0
+    assert cut_off.wait(10) == 0 and other.wait(10) == 0, "an agent gave up"
+    events = summary["failures"]
+    for robot in (0, 1, 2):
+        mine = [f["reason"] for f in events if f["robot"] == robot]
+        assert mine == ["unresponsive", "resumed"], events
+    assert not [f for f in events if f["robot"] >= 3], events
+    first_failure = min(f["wall_time"] for f in events if f["reason"] == "unresponsive")
+    print(f"cable out: noticed {first_failure - unplugged:.2f} s later; resumed "
+          f"{resumed['wall_time'] - plugged:.2f} s after the cable was back")
+    track = load_record(out.with_suffix(".npz"))["t0_robot_positions"]
+    back = max(f["tick"] for f in events if f["reason"] == "resumed")
+    assert np.any(track[back + 5:, :3] != track[back + 1, :3]), "robots 0-2 never moved again"
