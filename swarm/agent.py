@@ -44,6 +44,10 @@ _NO_ROWS = np.zeros((0, 2))
 _NO_MASK = np.zeros(0, dtype=np.bool_)
 
 
+_ANSWER = {wire.Sensing: wire.Requests, wire.RequestDelivery: wire.Responses,
+           wire.ResponseDelivery: wire.Commands}  # what robots send back to each step
+
+
 class AgentError(RuntimeError):
     """The agent cannot go on (rejected, broker gone, no answer to Join)."""
 
@@ -134,6 +138,10 @@ class AgentNode:
         self.end_reason: str | None = None
         self._pending: dict[tuple[type, int, int], list[Any]] = {}
         self._flush_scheduled = False
+        # Virtual clock: how many robots answer each step, so its batch leaves the moment it
+        # is complete (one loop turn earlier than the call_soon flush).
+        self._expected: dict[tuple[type, int, int], int] = {}
+        self._virtual = True
 
     async def run(self) -> str:
         """Join and drive the robots until the mission ends; return End's reason ("done")."""
@@ -151,6 +159,7 @@ class AgentNode:
             join_publisher.undeclare()
             scenario = self.welcome.scenario
             wall = self.welcome.clock == "wall"
+            self._virtual = not wall
             decision_delay = scenario.network.decision_time / self.welcome.time_scale
             queues = {r: asyncio.Queue() for r in self.robots}
             agents = {r: RobotAgent(r, scenario) for r in self.robots}
@@ -248,10 +257,9 @@ class AgentNode:
                                          f"{self.link_grace:g} s (the broker is gone?)") from None
             msg = self._decode(item)
             t = type(msg)
-            if t is wire.Sensing:
-                for entry in msg.robots:
-                    self._route(queues, entry.robot, (t, msg.trial, msg.tick, entry))
-            elif t is wire.RequestDelivery or t is wire.ResponseDelivery:
+            if t is wire.Sensing or t is wire.RequestDelivery or t is wire.ResponseDelivery:
+                if self._virtual:
+                    self._expected[(_ANSWER[t], msg.trial, msg.tick)] = len(msg.robots)
                 for entry in msg.robots:
                     self._route(queues, entry.robot, (t, msg.trial, msg.tick, entry))
             elif t is wire.End:
@@ -302,8 +310,15 @@ class AgentNode:
                     self.send(wire.Commands, trial, tick, agent.decide())
 
     def send(self, kind: type, trial: int, tick: int, entry: Any) -> None:
-        """Queue one robot's entry; entries queued in the same loop turn leave as one message."""
-        self._pending.setdefault((kind, trial, tick), []).append(entry)
+        """Queue one robot's entry; entries queued in the same loop turn leave as one message
+        (at once when every robot the broker addressed has answered)."""
+        key = (kind, trial, tick)
+        entries = self._pending.setdefault(key, [])
+        entries.append(entry)
+        if len(entries) == self._expected.get(key, -1):
+            del self._expected[key]
+            self._publish(key, self._pending.pop(key))
+            return
         if not self._flush_scheduled:
             self._flush_scheduled = True
             asyncio.get_running_loop().call_soon(self._flush)
@@ -311,19 +326,24 @@ class AgentNode:
     def _flush(self) -> None:
         self._flush_scheduled = False
         pending, self._pending = self._pending, {}
-        for (kind, trial, tick), entries in pending.items():
-            if kind is wire.Requests:
-                msg = wire.Requests(trial=trial, tick=tick, requests=entries)
-            elif kind is wire.Responses:
-                merged: dict[int, wire.Response] = {}
-                for e in entries:  # wall clock: one robot may answer several deliveries at once
-                    if e.robot in merged:
-                        e = wire.Response(robot=e.robot, x=e.x, y=e.y, to=merged[e.robot].to + e.to)
-                    merged[e.robot] = e
-                msg = wire.Responses(trial=trial, tick=tick, responses=list(merged.values()))
-            else:
-                msg = wire.Commands(trial=trial, tick=tick, commands=entries)
-            self._up.put(wire.encode(msg))
+        for key, entries in pending.items():
+            self._expected.pop(key, None)
+            self._publish(key, entries)
+
+    def _publish(self, key: tuple[type, int, int], entries: list[Any]) -> None:
+        kind, trial, tick = key
+        if kind is wire.Requests:
+            msg = wire.Requests(trial=trial, tick=tick, requests=entries)
+        elif kind is wire.Responses:
+            merged: dict[int, wire.Response] = {}
+            for e in entries:  # wall clock: one robot may answer several deliveries at once
+                if e.robot in merged:
+                    e = wire.Response(robot=e.robot, x=e.x, y=e.y, to=merged[e.robot].to + e.to)
+                merged[e.robot] = e
+            msg = wire.Responses(trial=trial, tick=tick, responses=list(merged.values()))
+        else:
+            msg = wire.Commands(trial=trial, tick=tick, commands=entries)
+        self._up.put(wire.encode(msg))
 
 
 # --- command line: python launch.py agent --connect tcp/HOST:PORT --ids 0-2 ----------------
