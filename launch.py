@@ -119,8 +119,8 @@ def mission_parser() -> OneLineParser:
              "time scaled; NOT deterministic)")
     add("--time-scale", type=float, default=1.0,
         help="wall clock: simulated seconds per wall second (default 1)")
-    add("--agents-per-process", type=int, default=1,
-        help="networked: robots driven by each agent process (default 1)")
+    add("--agents-per-process", type=int,
+        help="networked: robots driven by each agent process (default 1, but at most 24 agent processes)")
     add("--out", type=Path, help="results folder (default a new folder under runs/)")
     add("--json", action="store_true", help="print the summary as one JSON object on the last line")
     add("--no-progress", action="store_true", help="no progress bar")
@@ -226,7 +226,7 @@ def networked_options(args: argparse.Namespace) -> tuple[str, float]:
 
     if not (math.isfinite(args.time_scale) and args.time_scale > 0):
         fail(f"--time-scale must be a number > 0 (simulated seconds per wall second), got {args.time_scale}")
-    if not 1 <= args.agents_per_process <= 100_000:
+    if args.agents_per_process is not None and not 1 <= args.agents_per_process <= 100_000:
         fail(f"--agents-per-process must be an integer in [1, 100000], got {args.agents_per_process}")
     return args.clock, float(args.time_scale)
 

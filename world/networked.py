@@ -32,6 +32,7 @@ from world.config import Scenario, scenario_to_dict
 LAUNCH = Path(__file__).resolve().parents[1] / "launch.py"
 TERMINATE_GRACE_S = 1.0
 LISTEN_ATTEMPTS = 3  # a free port may be taken between choosing it and the broker binding it
+MAX_AGENT_PROCESSES = 24  # default layout: one robot per process, but no more processes than this
 
 
 class NetworkedError(RuntimeError):
@@ -100,7 +101,7 @@ class _Children:
 
 
 async def run_networked_mission(s: Scenario, out_dir: Path, *, clock: str = "virtual",
-                                time_scale: float = 1.0, agents_per_process: int = 1,
+                                time_scale: float = 1.0, agents_per_process: int | None = None,
                                 progress: bool = True, picture: bool = True,
                                 host: str = "127.0.0.1", join_timeout: float = 30.0,
                                 step_timeout: float = 10.0, record_path: Path | None = None,
@@ -112,8 +113,13 @@ async def run_networked_mission(s: Scenario, out_dir: Path, *, clock: str = "vir
     """
     from tqdm import tqdm
 
+    if agents_per_process is None:  # one robot per process, at most MAX_AGENT_PROCESSES of them
+        agents_per_process = max(1, -(-s.robots // MAX_AGENT_PROCESSES))
     if agents_per_process < 1:
         raise ValueError(f"agents_per_process must be >= 1, got {agents_per_process}")
+    if clock == "wall":
+        print(f"networked engine, wall clock (time scale {time_scale:g}): real timers and real "
+              "message delays; this run is NOT deterministic", file=sys.stderr, flush=True)
     t0 = time.perf_counter()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -28,6 +28,7 @@ def last_json(stdout: str) -> dict:
     return json.loads(stdout.strip().splitlines()[-1])
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(180)
 def test_a_mission_runs_as_processes_and_matches_the_ideal_engine(tmp_path):
     flags = ["--robots", "5", "--targets", "4", "--duration", "80", "--seed", "7", "--loss", "0.3",
@@ -109,6 +110,7 @@ def _alive(pid: int) -> bool:
     return state != "Z"
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(60)
 def test_ctrl_c_stops_every_process_it_started(tmp_path):
     proc = subprocess.Popen([*LAUNCH, "--robots", "6", "--targets", "6", "--duration", "1000000",
@@ -135,6 +137,7 @@ def test_ctrl_c_stops_every_process_it_started(tmp_path):
         proc.wait()
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(60)
 def test_agents_exit_with_an_error_when_the_broker_dies(tmp_path):
     endpoint = f"tcp/127.0.0.1:{free_port()}"
