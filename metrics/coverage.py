@@ -27,9 +27,11 @@ symmetries, and an independent row-by-row chord-union quadrature with a proven e
 (worst difference 9e-6 of the arena, 5% of that bound).
 
 API: `covered_area` (numba, one configuration; callable from njit code and Python),
-`covered_areas` (numba, a batch into `out`; cheaper per configuration in hot loops), and
-`covered_fraction` (numpy-facing, any leading batch shape).  `python -m metrics.coverage`
-prints a throughput benchmark.
+`covered_areas` (numba, a batch into `out`), and `covered_fraction` (numpy-facing, any
+leading batch shape).  In hot loops pass `work` to `covered_area` (an allocation costs
+~80 ns) or give all trials of a step to `covered_areas` (~50 ns less again per
+configuration).  Scratch memory is O(n^2): work_rows(n) = 2 n^2 + 8 n + 1 rows of 6 floats.
+`python -m metrics.coverage` prints a throughput benchmark.
 """
 
 import math
