@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
-from metrics.coverage import covered_area
+from metrics.coverage import covered_area, work_rows
 from metrics.observation import observed_fraction, sensed_targets
 from swarm.control import control_force, control_params
 from swarm.dynamics import apply_dynamics, dynamics_params
@@ -115,6 +115,7 @@ def simulate_trial(robot_pos, robot_vel, robot_heading, robot_turn, target_pos, 
     sensed = np.zeros((n, m), dtype=np.bool_)
     force = np.zeros((n, 2))
     last_pos = robot_pos.copy()
+    coverage_work = np.empty((work_rows(n), 6))  # scratch, allocated once per trial
     if record:
         robot_track[0] = robot_pos
         target_track[0] = target_pos
@@ -134,7 +135,7 @@ def simulate_trial(robot_pos, robot_vel, robot_heading, robot_turn, target_pos, 
         if t > 0 and _same(robot_pos, last_pos):
             cov_out[t] = cov_out[t - 1]  # no robot moved (always so for SN): same union
         else:
-            cov_out[t] = covered_area(robot_pos, cp.sensing_radius, size) / (size * size)
+            cov_out[t] = covered_area(robot_pos, cp.sensing_radius, size, coverage_work) / (size * size)
             last_pos[:] = robot_pos
         if record:
             robot_track[t + 1] = robot_pos
