@@ -11,7 +11,8 @@ For each swarm size it measures, with m = n targets and the default scenario oth
    second after it, Zenoh samples per second through the broker, and link messages per second
    (requests and responses between pairs of robots in range, as the network model counts them);
 2. **split**: the same mission with the broker in this process, timing how long it waits for
-   the agents versus how long it works per tick;
+   the agents versus how long it works per tick, and the CPU used during the mission by the
+   broker process and (on average) by each agent process (/proc, all threads);
 3. **floor**: Zenoh alone with the same process layout: a router and one echo client per agent
    process, three lock-step round trips per tick with payloads of the same size, no
    simulation at all: the best a three-round-trip tick can do here.
@@ -80,15 +81,21 @@ async def _split(s: Scenario, per: int, profile: bool) -> dict:
             waited[0] += time.perf_counter() - t0
 
     profiler = cProfile.Profile() if profile else None
+    cpu: dict[str, float] = {}
     try:
         Inbox.get = timed_get
         broker = B.Broker(router, s, "bench", record_trials=0)
 
-        def on_event(name, _data):
+        def on_event(name, data):
             if name == "started":
                 waited[0] = 0.0
+                cpu["broker0"], cpu["agents0"], cpu["wall0"] = (time.process_time(),
+                                                                _tree_cpu(agents.pid), time.perf_counter())
                 if profiler:
                     profiler.enable()
+            elif name == "tick" and data[1] == data[2]:  # last tick: agents still alive
+                cpu["broker1"], cpu["agents1"], cpu["wall1"] = (time.process_time(),
+                                                                _tree_cpu(agents.pid), time.perf_counter())
 
         broker.on_event = on_event
         records = await broker.run()
@@ -99,12 +106,35 @@ async def _split(s: Scenario, per: int, profile: bool) -> dict:
         router.close()
         agents.wait(timeout=30)
     total = records[0].wall_seconds
-    result = {"busy_ms": (total - waited[0]) / s.steps * 1e3, "wait_ms": waited[0] / s.steps * 1e3}
+    wall = cpu["wall1"] - cpu["wall0"]
+    processes = -(-s.robots // per)
+    result = {"busy_ms": (total - waited[0]) / s.steps * 1e3, "wait_ms": waited[0] / s.steps * 1e3,
+              "broker_cpu": 100 * (cpu["broker1"] - cpu["broker0"]) / wall,
+              "agent_cpu": 100 * (cpu["agents1"] - cpu["agents0"]) / wall / processes}
     if profiler:
         text = io.StringIO()
         pstats.Stats(profiler, stream=text).sort_stats("tottime").print_stats(14)
         result["profile"] = text.getvalue()
     return result
+
+
+def _tree_cpu(pid: int) -> float:
+    """CPU seconds (user + system, all threads) of ``pid`` and its live descendants (/proc)."""
+    tick = os.sysconf("SC_CLK_TCK")
+    stats: dict[int, tuple[int, float]] = {}
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                fields = open(f"/proc/{entry}/stat").read().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            stats[int(entry)] = (int(fields[1]), (int(fields[11]) + int(fields[12])) / tick)
+    total, todo = 0.0, [pid]
+    while todo:
+        current = todo.pop()
+        total += stats.get(current, (0, 0.0))[1]
+        todo.extend(child for child, (parent, _) in stats.items() if parent == current)
+    return total
 
 
 def bench_split(s: Scenario, per: int, profile: bool = False) -> dict:
@@ -209,8 +239,9 @@ def main(argv: list[str] | None = None) -> int:
           f"{load[0]:.2f} at start; virtual clock, m = n targets, loopback")
     print()
     print("| n | robots/process | processes | ticks | start-up (s) | ticks/s | Zenoh samples/s | "
-          "link messages/s | broker busy / waiting (ms per tick) | Zenoh floor (ticks/s) |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+          "link messages/s | broker busy / waiting (ms per tick) | CPU % broker / per agent process "
+          "| Zenoh floor (ticks/s) |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     profiles = []
     for n in args.robots:
         per = _layout(n, args.per_process)
@@ -222,7 +253,8 @@ def main(argv: list[str] | None = None) -> int:
         processes = 1 + -(-n // per) + (1 if -(-n // per) > 1 else 0)
         print(f"| {n} | {per} | {processes} | {ticks} | {mission['startup_s']:.2f} | "
               f"{mission['ticks_per_s']:.0f} | {mission['wire_per_s']:,.0f} | {mission['link_per_s']:,.0f} | "
-              + (f"{split['busy_ms']:.2f} / {split['wait_ms']:.2f}" if split else "-") + " | "
+              + (f"{split['busy_ms']:.2f} / {split['wait_ms']:.2f} | "
+                 f"{split['broker_cpu']:.0f} / {split['agent_cpu']:.0f}" if split else "- | -") + " | "
               + (f"{floor:.0f}" if floor else "-") + " |", flush=True)
         if split and "profile" in split:
             profiles.append((n, split["profile"]))
