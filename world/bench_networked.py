@@ -221,6 +221,25 @@ def bench_floor(n: int, per: int, ticks: int) -> float:
     return asyncio.run(_floor(nodes, per, ticks))
 
 
+_COLD_START = """
+import time
+t0 = time.perf_counter()
+import swarm.agent
+t1 = time.perf_counter()
+swarm.agent.warm_up()
+t2 = time.perf_counter()
+print(f"{t1 - t0:.3f} {t2 - t1:.3f}")
+"""
+
+
+def agent_cold_start() -> tuple[float, float]:
+    """(import seconds, first compiled calls seconds) of an agent in a fresh interpreter."""
+    out = subprocess.run([sys.executable, "-c", _COLD_START], cwd=ROOT, capture_output=True, text=True,
+                         env={**os.environ, "OPENBLAS_NUM_THREADS": "1"}, check=True)
+    first, second = out.stdout.split()
+    return float(first), float(second)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark; print a Markdown table."""
     p = argparse.ArgumentParser(prog="python -m world.bench_networked", description=__doc__.split("\n\n")[0])
@@ -235,8 +254,11 @@ def main(argv: list[str] | None = None) -> int:
         asyncio.run(_echo(*args.echo))
         return 0
     load = os.getloadavg()
+    imports, first_calls = agent_cold_start()
     print(f"python {platform.python_version()}, {os.cpu_count()} cores, load average "
           f"{load[0]:.2f} at start; virtual clock, m = n targets, loopback")
+    print(f"agent cold start in a fresh interpreter: imports {imports:.2f} s, first calls of the "
+          f"compiled control law (numba cache load) {first_calls:.2f} s")
     print()
     print("| n | robots/process | processes | ticks | start-up (s) | ticks/s | Zenoh samples/s | "
           "link messages/s | broker busy / waiting (ms per tick) | CPU % broker / per agent process "
