@@ -149,14 +149,14 @@ class AgentNode:
         inbox = Inbox(loop)
         subs = Subscriptions(self.session, inbox)
         self._up = declare_reliable_publisher(self.session, wire.up_key(self.run_id, self.node))
-        join_publisher = declare_reliable_publisher(self.session, wire.join_key(self.run_id))
         try:
             subs.subscribe(wire.down_key(self.run_id, self.node))
             subs.watch_liveliness(wire.broker_token_key(self.run_id))
             subs.watch_transports()
             subs.declare_token(wire.node_token_key(self.run_id, self.node))
-            await self._join(inbox, join_publisher)
-            join_publisher.undeclare()
+            # Join on our own up key: the key Zenoh's access control binds to our identity
+            # (docs/security.md); the shared join key is still accepted by the broker.
+            await self._join(inbox, self._up)
             scenario = self.welcome.scenario
             wall = self.welcome.clock == "wall"
             self._virtual = not wall
@@ -182,11 +182,10 @@ class AgentNode:
             except zenoh.ZError:
                 pass
             subs.close()
-            for publisher in (self._up, join_publisher):
-                try:
-                    publisher.undeclare()
-                except zenoh.ZError:
-                    pass
+            try:
+                self._up.undeclare()
+            except zenoh.ZError:
+                pass
 
     async def _join(self, inbox: Inbox, join_publisher: Any) -> None:
         """Send Join until Welcome (or Reject) comes; the first copy may race the broker."""
@@ -387,6 +386,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--agents-per-process", type=int, default=0, metavar="K",
                    help="split the ids into processes of K robots each (default: all in this one); "
                         "the processes are forked after start-up, before any Zenoh session opens")
+    from world.security import add_agent_flags
+    add_agent_flags(p)
     p.add_argument("--exit-with-parent", action="store_true", help=argparse.SUPPRESS)
     return p
 
@@ -416,7 +417,15 @@ def main(argv: list[str]) -> int:
         die_with_parent()
     per = args.agents_per_process or len(ids)
     chunks = [ids[k:k + per] for k in range(0, len(ids), per)]
+    from world.security import SecurityError, agent_settings
+    try:
+        args.security = agent_settings(args)
+    except SecurityError as exc:
+        print(f"launch.py agent: error: {exc}", file=sys.stderr)
+        return 2
     if len(chunks) == 1:
+        if args.node is None and args.user is not None:
+            args.node = args.user  # the node name an access-control grant names
         return asyncio.run(_agent_main(args, ids))
     return _run_forked(args, chunks)
 
@@ -483,6 +492,9 @@ def _run_spawned(args: argparse.Namespace, chunks: list[list[int]]) -> int:
         base += ["--connect-timeout", repr(args.connect_timeout)]
     if args.zenoh_config:
         base += ["--zenoh-config", args.zenoh_config]
+    for flag in ("tls_ca", "tls_cert", "tls_key", "user", "password_file"):
+        if getattr(args, flag) is not None:
+            base += ["--" + flag.replace("_", "-"), getattr(args, flag)]
     procs = [subprocess.Popen(base + ["--ids", ",".join(map(str, chunk))]) for chunk in chunks]
     return _supervise([p.pid for p in procs])
 
@@ -523,12 +535,16 @@ async def _agent_main(args: argparse.Namespace, ids: list[int]) -> int:
     loop.add_signal_handler(signal.SIGTERM, main_task.cancel)
     try:
         connect_timeout = args.join_timeout if args.connect_timeout is None else args.connect_timeout
+        extra, tls, credentials = args.security
         config = client_config(args.connect, timeout_ms=int(connect_timeout * 1000),
-                               config_file=args.zenoh_config)
+                               extra=extra, config_file=args.zenoh_config)
         session = await asyncio.to_thread(open_session, config)
     except (TransportError, zenoh.ZError) as exc:
-        print(f"launch.py agent: error: cannot connect to {', '.join(args.connect)}: {exc}",
-              file=sys.stderr)
+        from world.security import explain_connect_failure
+        # Zenoh says only "timeout" for every refusal: probe the endpoint to say why.
+        reasons = [explain_connect_failure(e, tls=tls, credentials=credentials)
+                   for e in args.connect]
+        print(f"launch.py agent: error: {'; '.join(reasons)} ({exc})", file=sys.stderr)
         return 1
     try:
         node = AgentNode(session, args.run_id, ids, node=args.node, join_timeout=args.join_timeout,

@@ -212,7 +212,8 @@ class Broker:
                  clock: str = "virtual", time_scale: float = 1.0, join_timeout: float = 30.0,
                  step_timeout: float = DEFAULT_DEADLINE_S, record_trials: int = 1,
                  on_event: Callable[[str, Any], None] | None = None,
-                 log: Callable[[str], None] | None = None) -> None:
+                 log: Callable[[str], None] | None = None,
+                 roster: dict[str, tuple[int, ...] | None] | None = None) -> None:
         if clock not in CLOCKS:
             raise ValueError(f"clock must be one of {', '.join(CLOCKS)}, got {clock!r}")
         if not (time_scale > 0 and math.isfinite(time_scale)):
@@ -249,6 +250,9 @@ class Broker:
         self._trial = self._tick = 0
         # Generous for any honest message (a node's batch for all robots), cheap to refuse.
         self.max_payload = 4096 + 256 * scenario.robots
+        # --grant: node name -> the robots it may join as (None: any); None: no restriction.
+        # Zenoh's ACL makes the node name an authenticated identity (docs/security.md).
+        self.roster = roster
 
     # ---- entry point ---------------------------------------------------------------------
 
@@ -258,6 +262,7 @@ class Broker:
         self._inbox = Inbox(loop)
         subs = Subscriptions(self.session, self._inbox)
         reason = "done"
+        refused = False  # the mission ended on a BrokerError (e.g. the join timeout)
         try:
             subs.subscribe(wire.join_key(self.run_id))
             subs.subscribe(wire.all_up_keys(self.run_id))
@@ -271,15 +276,18 @@ class Broker:
                 self.trials.append(record)
                 self.on_event("trial", record)
         except BaseException as exc:
-            reason = str(exc) if isinstance(exc, BrokerError) else f"broker stopped ({type(exc).__name__})"
+            refused = isinstance(exc, BrokerError)
+            reason = str(exc) if refused else f"broker stopped ({type(exc).__name__})"
             raise
         finally:
             self.running = False
             self._ending = True
             try:
                 self._broadcast(wire.End(reason=reason))
-                if reason == "done":
-                    await self._await_leaves(2.0)
+                if reason == "done" or refused:
+                    # Give End time to arrive before our token goes: an agent that sees the
+                    # token vanish first would report "broker gone" instead of the reason.
+                    await self._await_leaves(2.0 if reason == "done" else 0.5)
             finally:
                 subs.close()
                 for node in self.nodes.values():
@@ -311,6 +319,14 @@ class Broker:
         if not robots or len(set(robots)) != len(robots) or robots[-1] >= n:
             return self._reject(msg.node, f"robot ids must be distinct and in 0..{n - 1}, "
                                           f"got {list(msg.robots)}")
+        if self.roster is not None:
+            if msg.node in self.roster:
+                granted = self.roster[msg.node]
+                if granted is not None and not set(robots) <= set(granted):
+                    return self._reject(msg.node, f"node {msg.node} may join as robot(s) "
+                                                  f"{_ranges(granted)} only")
+            elif None not in self.roster.values():  # no identity may use other node names
+                return self._reject(msg.node, f"node {msg.node} is not granted any robot")
         node = self.nodes.get(msg.node)
         if node is not None:
             if node.robots == robots:
@@ -417,6 +433,8 @@ class Broker:
                 return self._invalid("not_a_join", type(msg).__name__)
             return self._on_join(msg)
         name = wire.node_of_up_key(self.run_id, key)
+        if type(msg) is wire.Join:
+            return self._join_on_up_key(name, msg)
         node = self.nodes.get(name) if name is not None else None
         if node is None:
             return self._invalid("unknown_node", key)
@@ -430,6 +448,12 @@ class Broker:
         if type(msg) is wire.Join:
             return self._invalid("join_on_up_key", key)
         self._on_tick_message(node, msg)
+
+    def _join_on_up_key(self, name: str | None, msg: Any) -> None:
+        """A Join on a node's own up key (the key access control binds to its identity)."""
+        if name is None or msg.node != name:
+            return self._invalid("wrong_node", f"Join for node {msg.node} on node {name}'s key")
+        self._on_join(msg)
 
     def _on_tick_message(self, node: _Node, msg: Any) -> None:
         step = self._step
@@ -914,9 +938,11 @@ class _Events:
 
 async def serve_mission(scenario: Scenario, listen: list[str], run: str, out_dir, *,
                         clock: str = "virtual", time_scale: float = 1.0, join_timeout: float = 30.0,
-                        step_timeout: float = 10.0, events: bool = False, progress: bool = True,
-                        picture: bool = True, record_path=None, record_trials: int = 1,
-                        zenoh_config: str | None = None) -> dict[str, Any]:
+                        step_timeout: float = DEFAULT_DEADLINE_S, events: bool = False,
+                        progress: bool = True, picture: bool = True, record_path=None,
+                        record_trials: int = 1, zenoh_config: str | None = None,
+                        security: dict[str, Any] | None = None,
+                        roster: dict[str, tuple[int, ...] | None] | None = None) -> dict[str, Any]:
     """Open the router, run the mission for the agents that join, write the run folder.
 
     The folder gets what the ideal engine's gets (config.json, trials.csv row by row,
@@ -957,7 +983,7 @@ async def serve_mission(scenario: Scenario, listen: list[str], run: str, out_dir
             emitter.emit("failure", **data)
 
     try:
-        session = open_session(router_config(listen, config_file=zenoh_config))
+        session = open_session(router_config(listen, extra=security, config_file=zenoh_config))
     except Exception:
         writer.close()
         raise
@@ -968,7 +994,8 @@ async def serve_mission(scenario: Scenario, listen: list[str], run: str, out_dir
         warm_up(scenario)  # agents connect meanwhile; their Joins wait in the inbox
         broker = Broker(session, scenario, run, clock=clock, time_scale=time_scale,
                         join_timeout=join_timeout, step_timeout=step_timeout,
-                        record_trials=max(record_trials, 1 if picture else 0), on_event=on_event)
+                        record_trials=max(record_trials, 1 if picture else 0), on_event=on_event,
+                        roster=roster)
         started = time.perf_counter()
         try:
             records = await broker.run()
@@ -1043,11 +1070,14 @@ def broker_parser():
     add("--run-id", default="default", help="run id namespacing the key expressions (default 'default')")
     add("--join-timeout", type=float, default=30.0, help="seconds to wait for every robot to join (default 30)")
     add("--deadline", "--step-timeout", dest="step_timeout", type=float, default=DEFAULT_DEADLINE_S,
+        metavar="SECONDS",
         help=f"wall seconds a robot may stay silent (virtual clock: per step) before it is marked "
              f"failed and the run goes on without it (default {DEFAULT_DEADLINE_S:g})")
     add("--zenoh-config", help="Zenoh JSON5 config file to start from (TLS, auth, ...)")
     add("--record", metavar="FILE.npz", help="save series, counters and trajectories of recorded trials")
     add("--record-trials", type=int, default=1, help="how many trials (from 0) to record (default 1)")
+    from world.security import add_broker_flags
+    add_broker_flags(p)
     add("--events", action="store_true", help=argparse.SUPPRESS)  # JSON lines for launch.py
     add("--exit-with-parent", action="store_true", help=argparse.SUPPRESS)
     return p
@@ -1076,6 +1106,15 @@ def main(argv: list[str]) -> int:
         from world.networked import die_with_parent
         die_with_parent()
     listen = args.listen or ["tcp/127.0.0.1:7447"]
+    from world.security import SecurityError, broker_settings
+    try:
+        security, roster = broker_settings(args, listen, args.run_id, scenario.robots)
+    except SecurityError as exc:
+        launch.fail(str(exc))
+    if roster is None:
+        print("launch.py broker: warning: no --grant: any session that reaches "
+              f"{', '.join(listen)} may act for any robot (docs/security.md)",
+              file=sys.stderr, flush=True)
     out = args.out if args.out is not None else new_run_dir("runs", f"{scenario.strategy}-networked")
 
     async def _main() -> dict[str, Any]:
@@ -1085,7 +1124,8 @@ def main(argv: list[str]) -> int:
             scenario, listen, args.run_id, Path(out), clock=clock, time_scale=time_scale,
             join_timeout=args.join_timeout, step_timeout=args.step_timeout, events=args.events,
             progress=not args.no_progress, picture=not args.no_snapshot, record_path=args.record,
-            record_trials=args.record_trials, zenoh_config=args.zenoh_config)
+            record_trials=args.record_trials, zenoh_config=args.zenoh_config,
+            security=security, roster=roster)
 
     from world.transport import TransportError
     try:

@@ -71,7 +71,7 @@ class _Children:
     async def start(self, name: str, argv: list[str], **kwargs: Any) -> asyncio.subprocess.Process:
         # One BLAS thread: nothing here multiplies matrices, two cores are shared by many
         # processes, and a single-threaded agent process may fork its robots' processes.
-        env = {**os.environ, "OPENBLAS_NUM_THREADS": "1"}
+        env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", **kwargs.pop("env", {})}
         proc = await asyncio.create_subprocess_exec(*argv, start_new_session=True, env=env, **kwargs)
         self.procs.append((name, proc))
         return proc
@@ -104,12 +104,17 @@ async def run_networked_mission(s: Scenario, out_dir: Path, *, clock: str = "vir
                                 time_scale: float = 1.0, agents_per_process: int | None = None,
                                 progress: bool = True, picture: bool = True,
                                 host: str = "127.0.0.1", join_timeout: float = 30.0,
-                                step_timeout: float = 10.0, record_path: Path | None = None,
+                                step_timeout: float = 2.0, record_path: Path | None = None,
                                 record_trials: int = 1) -> dict[str, Any]:
     """Run the mission with a broker process and agent processes; return the broker's summary.
 
     The summary (the ideal engine's keys plus message statistics) gains ``startup_s``: wall
     seconds from the start of this call to the first tick (all robots joined).
+
+    Only the agents started here can join: the broker admits one user, ``agents``, with a
+    random password made for this run (handed to the agents in their environment, never on
+    a command line), and Zenoh's access control keeps everyone else off the run's keys
+    (docs/security.md). ``step_timeout`` is the broker's deadline (``--deadline``).
     """
     from tqdm import tqdm
 
@@ -128,6 +133,10 @@ async def run_networked_mission(s: Scenario, out_dir: Path, *, clock: str = "vir
     with tempfile.NamedTemporaryFile("w", suffix=".json", prefix="ldrt-scenario-", delete=False) as f:
         json.dump(scenario_to_dict(s), f)
         scenario_file = f.name
+    from world.security import PASSWORD_ENV, Credentials, write_dictionary
+    secrets_dir = tempfile.mkdtemp(prefix="ldrt-users-")  # mode 0700
+    password = secrets.token_urlsafe(24)
+    users_file = write_dictionary(Path(secrets_dir) / "users", [Credentials("agents", password)])
     bar = tqdm(total=s.trials * s.steps, desc=f"{s.strategy} networked", unit="tick",
                file=sys.stderr, disable=not progress, leave=False)
     try:
@@ -137,7 +146,8 @@ async def run_networked_mission(s: Scenario, out_dir: Path, *, clock: str = "vir
                     "--listen", endpoint, "--run-id", run, "--out", str(out_dir), "--events",
                     "--exit-with-parent", "--no-progress", "--clock", clock,
                     "--time-scale", repr(float(time_scale)), "--join-timeout", repr(join_timeout),
-                    "--step-timeout", repr(step_timeout), "--record-trials", str(record_trials)]
+                    "--step-timeout", repr(step_timeout), "--record-trials", str(record_trials),
+                    "--users", str(users_file), "--grant", "agents=*"]
             if not picture:
                 argv.append("--no-snapshot")
             if record_path is not None:
@@ -158,13 +168,16 @@ async def run_networked_mission(s: Scenario, out_dir: Path, *, clock: str = "vir
         await children.start("agents", [
             sys.executable, str(LAUNCH), "agent", "--connect", endpoint,
             "--ids", f"0-{s.robots - 1}", "--agents-per-process", str(agents_per_process),
-            "--run-id", run, "--exit-with-parent", "--join-timeout", repr(join_timeout)])
+            "--run-id", run, "--exit-with-parent", "--join-timeout", repr(join_timeout),
+            "--user", "agents"], env={**os.environ, PASSWORD_ENV: password})
         summary = await _follow(broker, children, bar, t0)
         return summary
     finally:
         bar.close()
         await children.stop()
         os.unlink(scenario_file)
+        users_file.unlink(missing_ok=True)
+        os.rmdir(secrets_dir)
 
 
 def _parse_event(line: bytes) -> dict[str, Any] | None:

@@ -88,6 +88,7 @@ class FakeBroker:
         inbox = Inbox(asyncio.get_running_loop())
         subs = Subscriptions(self.session, inbox)
         subs.subscribe(wire.join_key(run))
+        subs.subscribe(wire.all_up_keys(run))  # agents send Join on their own up key
         subs.declare_token(wire.broker_token_key(run))
         try:
             while True:

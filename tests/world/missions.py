@@ -100,10 +100,10 @@ class Missions:
     def __init__(self) -> None:
         self.processes: list[Process] = []
 
-    def _start(self, name: str, argv: list[str], host=None) -> Process:
+    def _start(self, name: str, argv: list[str], host=None, env=None) -> Process:
         full = [sys.executable, LAUNCH, *argv]
         kwargs = dict(stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                      text=True, env=QUIET, cwd=str(ROOT))
+                      text=True, env={**QUIET, **(env or {})}, cwd=str(ROOT))
         popen = host.popen(full, **kwargs) if host is not None else subprocess.Popen(full, **kwargs)
         process = Process(name, popen)
         self.processes.append(process)
@@ -117,10 +117,10 @@ class Missions:
                 *extra]
         return self._start("broker", argv, host)
 
-    def agent(self, endpoint: str, ids: str, *extra: str, host=None) -> Process:
-        """``launch.py agent --connect ENDPOINT --ids IDS``."""
+    def agent(self, endpoint: str, ids: str, *extra: str, host=None, env=None) -> Process:
+        """``launch.py agent --connect ENDPOINT --ids IDS`` (``env``: extra variables)."""
         return self._start(f"agent {ids}", ["agent", "--connect", endpoint, "--ids", ids, *extra],
-                           host)
+                           host, env)
 
     def close(self) -> None:
         """Kill (by pid) whatever is still running and reap it."""

@@ -49,6 +49,13 @@ class Attacker:
                 self.tick = msg.tick
                 self._tick_changed.notify_all()
 
+    def see_ticks(self, timeout: float) -> None:
+        """Wait until the spy subscription delivers the broker's Sensing (it propagates to
+        the router asynchronously after it is declared)."""
+        with self._tick_changed:
+            assert self._tick_changed.wait_for(lambda: self.tick > 0, timeout), \
+                "the attacker never saw the mission's ticks"
+
     def nodes(self) -> dict[str, list[int]]:
         """Node names from their liveliness tokens; their robots guessed from the tokens'
         order is not needed: any id the node does not own is foreign to it."""
@@ -75,7 +82,7 @@ class Attacker:
                     self.sent[category] += 1
                 remaining -= len(batch)
                 with self._tick_changed:
-                    self._tick_changed.wait_for(lambda: self.tick > seen or stop.is_set(), 5)
+                    self._tick_changed.wait_for(lambda: self.tick > seen or stop.is_set(), 0.5)
             self.finished_at_tick = self.tick
         except Exception as exc:  # reported by the test, never silently lost
             self.errors.append(repr(exc))
@@ -94,6 +101,7 @@ def run_mission(missions, out, attack: bool):
     if attack:
         broker.wait_event(lambda e: e.get("event") == "started", 60)
         attacker = Attacker(endpoint, "default", seed=7)
+        attacker.see_ticks(30)
         nodes = attacker.nodes()
         assert len(nodes) == 2, nodes
         # Robot ownership as an attacker would guess it (wrong guesses only make the
