@@ -420,7 +420,8 @@ def main(argv: list[str]) -> int:
     from world.security import SecurityError, agent_settings
     try:
         args.security = agent_settings(args)
-    except SecurityError as exc:
+        client_config(args.connect, extra=args.security[0], config_file=args.zenoh_config)
+    except (SecurityError, TransportError) as exc:  # bad files or keys: before connecting
         print(f"launch.py agent: error: {exc}", file=sys.stderr)
         return 2
     if len(chunks) == 1:

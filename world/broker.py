@@ -1111,6 +1111,11 @@ def main(argv: list[str]) -> int:
         security, roster = broker_settings(args, listen, args.run_id, scenario.robots)
     except SecurityError as exc:
         launch.fail(str(exc))
+    from world.transport import TransportError, router_config
+    try:  # the Zenoh config file and the security keys, checked before anything starts
+        router_config(listen, extra=security, config_file=args.zenoh_config)
+    except TransportError as exc:
+        launch.fail(str(exc))
     if roster is None:
         print("launch.py broker: warning: no --grant: any session that reaches "
               f"{', '.join(listen)} may act for any robot (docs/security.md)",

@@ -35,11 +35,17 @@ class TransportError(RuntimeError):
 
 
 def _base_config(mode: str, extra: dict[str, Any] | None, config_file: str | None) -> zenoh.Config:
-    config = zenoh.Config.from_file(config_file) if config_file else zenoh.Config()
+    try:  # a user's file (--zenoh-config) may be missing, malformed or name unknown keys
+        config = zenoh.Config.from_file(config_file) if config_file else zenoh.Config()
+    except zenoh.ZError as exc:
+        raise TransportError(f"Zenoh config file {config_file}: {one_line(exc)}") from None
     config.insert_json5("mode", json.dumps(mode))
     config.insert_json5("scouting/multicast/enabled", "false")
     for key, value in (extra or {}).items():
-        config.insert_json5(key, json.dumps(value))
+        try:
+            config.insert_json5(key, json.dumps(value))
+        except zenoh.ZError as exc:
+            raise TransportError(f"Zenoh config key {key}: {one_line(exc)}") from None
     return config
 
 
