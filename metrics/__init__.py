@@ -1,0 +1,3 @@
+"""Observation, coverage, statistics, results, sweeps, plots, benchmarks."""
+
+import world.numba_cache  # noqa: F401  (must precede every compiled function)

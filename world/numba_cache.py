@@ -1,0 +1,46 @@
+"""Where numba keeps compiled code: a cache folder keyed by the project's compiled sources.
+
+numba checks only a function's own file when it reuses cached machine code, so a change in a
+callee in another module (say metrics/coverage.py, inlined into the engine's loop) would
+silently keep running the old code. Keying the cache folder by a hash of every source file
+that holds compiled functions makes any such change start from a fresh cache.
+
+This runs when any of the packages swarm, world or metrics is first imported, before their
+compiled functions are declared (the folder is read when a function is decorated). A
+``NUMBA_CACHE_DIR`` set by the user wins.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+
+import numba
+
+_ROOT = Path(__file__).resolve().parents[1]
+_PACKAGES = ("swarm", "world", "metrics")
+
+
+def source_hash() -> str:
+    """Hash of the sources of every module that declares numba-compiled functions."""
+    h = hashlib.sha256()
+    for package in _PACKAGES:
+        for path in sorted((_ROOT / package).glob("*.py")):
+            text = path.read_bytes()
+            if b"njit" in text:
+                h.update(path.name.encode() + b"\0" + text)
+    return h.hexdigest()[:16]
+
+
+def cache_dir() -> Path:
+    """The cache folder for the current sources."""
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return base / "ldrt-swarm" / f"numba-{source_hash()}"
+
+
+if not os.environ.get("NUMBA_CACHE_DIR"):
+    _dir = cache_dir()
+    numba.config.CACHE_DIR = str(_dir)
+    # Child processes (agents, sweep workers) inherit the same folder without rehashing.
+    os.environ["NUMBA_CACHE_DIR"] = str(_dir)
