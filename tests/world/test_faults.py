@@ -40,6 +40,7 @@ def test_broker_killed_every_agent_exits_with_a_clear_error_within_5_s(netns_lab
     for agent in agents:
         code = agent.wait(timeout=10)
         took = time.monotonic() - killed
+        print(f"{agent.name} exited {took:.3f} s after the broker was killed")
         assert took < 5.0, f"{agent.name} took {took:.2f} s to exit"
         assert code != 0
         said = [line for line in agent.stderr if line.strip()]

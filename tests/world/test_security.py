@@ -375,3 +375,50 @@ def test_source_info_is_a_claim_not_an_identity(password_broker):
             subscriber.undeclare()
         # Sent by a, yet it names b's session: the broker cannot trust it.
         assert str(seen[0].source_id.zid) == str(b.zid()) != str(a.zid())
+
+
+def test_a_grant_must_let_the_brokers_subscription_through(tmp_path):
+    """Finding for docs/security.md: an agent's declared publisher sends nothing unless the
+    router tells it about the broker's (wider) subscription; node_grants allows exactly that."""
+    from swarm import wire
+    from world.security import node_grants
+
+    dictionary = write_dictionary(tmp_path / "users", [Credentials("agent-a", "pw")])
+    results = {}
+    for with_matching in (True, False):
+        acl = access_control_settings(node_grants("run", {"agent-a": (0, 1)}, "usernames"))
+        if not with_matching:
+            rules = acl["access_control"]["rules"]
+            rules[:] = [r for r in rules if not r["id"].endswith("/matching")]
+            for policy in acl["access_control"]["policies"]:
+                policy["rules"] = [r for r in policy["rules"] if not r.endswith("/matching")]
+        endpoint = f"tcp/127.0.0.1:{free_port()}"
+        got = []
+        arrived = threading.Event()
+
+        def on_up(sample, got=got, arrived=arrived):
+            got.append(sample)
+            if len(got) == 5:
+                arrived.set()
+
+        with session("router", endpoint, dictionary_settings(str(dictionary)) | acl) as router:
+            subscriber = router.declare_subscriber(wire.all_up_keys("run"), on_up)
+            with session("client", endpoint,
+                         credentials_settings(Credentials("agent-a", "pw"))) as agent:
+                publisher = agent.declare_publisher(wire.up_key("run", "agent-a"))
+                sent = 0
+                for _ in range(100):  # like an agent's Join: repeat until something arrives
+                    publisher.put(b"join")
+                    sent += 1
+                    if arrived.wait(0.02) or len(got) >= 2:
+                        break
+                for _ in range(5):
+                    publisher.put(b"x")
+                    sent += 1
+                arrived.wait(5 if with_matching else 0.5)
+            subscriber.undeclare()
+        results[with_matching] = (len(got), sent)
+    print(f"puts arrived/sent: with the matching rule {results[True]}, without {results[False]}")
+    assert results[True][0] >= 5, results
+    # Without it the publisher drops (nearly) everything: at most a first put slips through.
+    assert results[False][0] <= 1 and results[False][1] >= 100, results
