@@ -67,8 +67,11 @@ def test_stale_namespaces_of_dead_runs_are_removed():
     # process still inside it.
     stale = f"{PREFIX}-{2**22 + 1}-abc123-broker"
     subprocess.run(["ip", "netns", "add", stale], check=True, timeout=10)
-    sleeper = subprocess.Popen(["ip", "netns", "exec", stale, "sleep", "600"])
+    # It says "in" once inside the namespace, so the sweep cannot run before it got there.
+    sleeper = subprocess.Popen(["ip", "netns", "exec", stale, "sh", "-c", "echo in; exec sleep 600"],
+                               stdout=subprocess.PIPE, text=True)
     try:
+        assert sleeper.stdout.readline() == "in\n"
         removed = remove_stale()
         assert stale in removed
         assert stale not in list_namespaces()
@@ -83,7 +86,8 @@ def test_stale_namespaces_of_dead_runs_are_removed():
 def test_a_crashed_run_leaves_namespaces_that_the_next_lab_removes():
     # A real crash: a process builds a lab, starts a sleeper in it, and is SIGKILLed.
     code = ("import os, signal, sys; sys.path.insert(0, %r); from tests.netns import NetnsLab; "
-            "lab = NetnsLab(['crashy']); lab['crashy'].popen(['sleep', '600']); "
+            "lab = NetnsLab(['crashy']); p = lab['crashy'].popen(['sh', '-c', 'echo in; exec sleep 600'], "
+            "stdout=-1, text=True); p.stdout.readline(); "
             "print(' '.join(lab.namespaces), flush=True); os.kill(os.getpid(), signal.SIGKILL)"
             % str(Path(__file__).parents[1]))
     crashed = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)

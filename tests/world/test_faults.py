@@ -33,7 +33,8 @@ def test_broker_killed_every_agent_exits_with_a_clear_error_within_5_s(netns_lab
     broker = missions.broker(endpoint, LONG, tmp_path / "run", host=lab["broker"])
     broker.wait_event(lambda e: e.get("event") == "listening", 30)
     agents = [missions.agent(endpoint, "0-2", host=lab["agents-a"]),
-              missions.agent(endpoint, "3-5", host=lab["agents-b"])]
+              missions.agent(endpoint, "3-5", "--agents-per-process", "1",  # 3 forked children
+                             host=lab["agents-b"])]
     broker.wait_tick(20)
     killed = time.monotonic()
     broker.popen.send_signal(signal.SIGKILL)
@@ -46,7 +47,7 @@ def test_broker_killed_every_agent_exits_with_a_clear_error_within_5_s(netns_lab
         said = [line for line in agent.stderr if line.strip()]
         assert said and all("launch.py agent: error: the broker is gone" in line
                             for line in said), said
-    # No process is left on the agent hosts.
+    # No process is left on the agent hosts (the forked children included).
     for name in ("agents-a", "agents-b"):
         assert namespace_pids(lab[name]) == [], f"processes left on {name}"
 
