@@ -694,7 +694,7 @@ def _cell_diff(s: SetResults, a: float, b: float) -> str:
     return "—" if math.isnan(mean) else f"{mean:+.1f} ± {half:.1f}"
 
 
-READING_KEYS = ("attraction", "dynamics", "target_speed")
+READING_KEYS = ("attraction", "dynamics", "target_speed", "density_area")
 
 
 def _readings_section(results: dict[str, SetResults]) -> list[str]:
@@ -708,15 +708,15 @@ def _readings_section(results: dict[str, SetResults]) -> list[str]:
              f"under every combination of the readings decided in docs/decisions.md, {trials} trials "
              "per configuration; the first row is our default. Paper: LDRT ≈ 88, APF ≈ 79, "
              "LDRT > APF.", "",
-             "| attraction (eq. 9) | dynamics | target speed | LDRT | APF | LDRT − APF (paired) | "
-             "LDRT > APF? |",
-             "| --- | --- | --- | --- | --- | --- | --- |"]
+             "| attraction (eq. 9) | dynamics | target speed | density areas (eqs. 3-4) | LDRT | APF | "
+             "LDRT − APF (paired) | LDRT > APF? |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     combos = []
     for c in s.configs:
         combo = tuple(c.point.get(k, c.scenario[k]) for k in READING_KEYS)
         if combo not in combos:
             combos.append(combo)
-    default = ("spring", "point_mass", "fixed")
+    default = ("spring", "point_mass", "fixed", "own")
     combos.sort(key=lambda combo: (combo != default, combo))
     for combo in combos:
         point = dict(zip(READING_KEYS, combo))
@@ -732,7 +732,7 @@ def _readings_section(results: dict[str, SetResults]) -> list[str]:
             continue
         mean, half = _paired(totals["ldrt"], totals["apf"])
         answer = "yes" if mean - half > 0 else ("no (reversed)" if mean + half < 0 else "no (tie)")
-        lines.append(f"| {combo[0]} | {combo[1]} | {combo[2]} | {_fmt(*mean_ci95(totals['ldrt']))} | "
+        lines.append(f"| {combo[0]} | {combo[1]} | {combo[2]} | {combo[3]} | {_fmt(*mean_ci95(totals['ldrt']))} | "
                      f"{_fmt(*mean_ci95(totals['apf']))} | {mean:+.1f} ± {half:.1f} | {answer} |")
     return lines
 
@@ -860,25 +860,25 @@ def _findings(results: dict[str, SetResults], rows) -> list[str]:
             lt = np.mean([x.observation[:m] for x in la], axis=0)
             at = np.mean([x.observation[:m] for x in aa], axis=0)
             mean, half = _paired(lt, at)
-            name = f"{combo[0]} + {combo[1]} + {combo[2]} target speed"
+            name = f"{combo[0]} + {combo[1]} + {combo[2]} target speed + {combo[3]} density areas"
             if mean - half > 0:
                 wins.append(f"{name} (LDRT {lt.mean():.1f}, APF {at.mean():.1f})")
             if (_level_verdict(*mean_ci95(lt), 88.0, approx=True).verdict == "reproduced"
                     and _level_verdict(*mean_ci95(at), 79.0, approx=True).verdict == "reproduced"):
                 levels.append(name)
         lines.append(
-            f"- **Readings.** Of the {len(combos)} combinations of eq. 9's form, the dynamics and "
-            f"the target speed, LDRT's Fig. 5 total average is significantly above APF's only "
+            f"- **Readings.** Of the {len(combos)} combinations of eq. 9's form, the dynamics, "
+            f"the target speed and the density areas, LDRT's Fig. 5 total average is significantly above APF's only "
             f"for: {'; '.join(wins) if wins else 'none'}. Combinations that give both of the "
             f"paper's levels (LDRT ≈ 88, APF ≈ 79, level rule with 'about'): "
             f"{', '.join(levels) if levels else 'none'}.")
     lines.append(
-        "- **An untested reading.** With `cr = 2 sr`, eqs. 3-4 normalise neighbours by an area "
-        "4 times the targets' area, so for one neighbour and one sensed target eqs. 6-7 give "
-        "c_T = 4 and c_R = 1/4: LDRT pulls 4 times harder towards targets and pushes 4 times "
-        "less than APF. Normalising both densities by the same area, or counting the robot "
-        "itself among the neighbours, would change this; neither is selectable in the "
-        "configuration, so neither is tested here.")
+        "- **The density areas.** With `cr = 2 sr`, eqs. 3-4 as printed normalise neighbours by "
+        "an area 4 times the targets' area, so for one neighbour and one sensed target eqs. 6-7 "
+        "give c_T = 4 and c_R = 1/4: LDRT pulls 4 times harder towards targets and pushes 4 "
+        "times less than APF. `density_area = common` (both counts over one disc) is in the "
+        "readings table above; counting the robot itself among the neighbours is not "
+        "selectable, so it is not tested here.")
     return lines
 
 
