@@ -251,22 +251,30 @@ def total_level(set_name: str, strategy: str, metric: str, paper: float, approx:
     return check
 
 
+def _paired_pair(results, set_name: str, a: str, b: str, metric: str, point: dict | None):
+    """(mean, ci half-width) of a - b per paired trial, or the 'missing' Verdict."""
+    s = results.get(set_name)
+    if s is None:
+        return _missing(set_name)
+    if point is None:
+        va, vb = _total(s, a, metric), _total(s, b, metric)
+    else:
+        ca, cb = s.get(a, **point), s.get(b, **point)
+        va = ca.values(metric) if ca else None
+        vb = cb.values(metric) if cb else None
+    if va is None or vb is None:
+        return _missing(f"{set_name} {a}/{b}")
+    return _paired(va, vb)
+
+
 def better(set_name: str, a: str, b: str, metric: str, point: dict | None = None,
            expect: str = "better") -> Callable:
     """`a` above `b` (paired), at one point or on the total average."""
     def check(results):
-        s = results.get(set_name)
-        if s is None:
-            return _missing(set_name)
-        if point is None:
-            va, vb = _total(s, a, metric), _total(s, b, metric)
-        else:
-            ca, cb = s.get(a, **point), s.get(b, **point)
-            va = ca.values(metric) if ca else None
-            vb = cb.values(metric) if cb else None
-        if va is None or vb is None:
-            return _missing(f"{set_name} {a}/{b}")
-        mean, half = _paired(va, vb)
+        paired = _paired_pair(results, set_name, a, b, metric, point)
+        if isinstance(paired, Verdict):
+            return paired
+        mean, half = paired
         label = f"{STRATEGY_NAMES[a]} − {STRATEGY_NAMES[b]} = {_fmt(mean, half)} pp"
         if math.isnan(half):
             return Verdict(label, "not comparable", "one trial: no confidence interval")
@@ -282,18 +290,10 @@ def better(set_name: str, a: str, b: str, metric: str, point: dict | None = None
 def same(set_name: str, a: str, b: str, metric: str, point: dict | None = None) -> Callable:
     """`a` and `b` within the equivalence margin (paired)."""
     def check(results):
-        s = results.get(set_name)
-        if s is None:
-            return _missing(set_name)
-        if point is None:
-            va, vb = _total(s, a, metric), _total(s, b, metric)
-        else:
-            ca, cb = s.get(a, **point), s.get(b, **point)
-            va = ca.values(metric) if ca else None
-            vb = cb.values(metric) if cb else None
-        if va is None or vb is None:
-            return _missing(f"{set_name} {a}/{b}")
-        mean, half = _paired(va, vb)
+        paired = _paired_pair(results, set_name, a, b, metric, point)
+        if isinstance(paired, Verdict):
+            return paired
+        mean, half = paired
         label = f"{STRATEGY_NAMES[a]} − {STRATEGY_NAMES[b]} = {_fmt(mean, half)} pp"
         ok = abs(mean) <= EQUIVALENCE
         return Verdict(label, "reproduced" if ok else "not reproduced",

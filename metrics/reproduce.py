@@ -28,7 +28,6 @@ import importlib
 import importlib.util
 import io
 import json
-import math
 import os
 import signal
 import sys
@@ -42,6 +41,7 @@ from typing import Any
 
 import numpy as np
 
+from metrics.results import json_safe
 from metrics.stats import mean_ci95
 from metrics.sweep import Configuration, Sweep, SweepError, load_sweep
 from world.config import Scenario, scenario_to_dict
@@ -107,15 +107,6 @@ def estimated_cost(s: Scenario) -> float:
 
 # ---------------------------------------------------------------- results on disk
 
-def _clean(value: Any) -> Any:
-    # JSON has no NaN: a CI of one trial is written as null.
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_clean(v) for v in value]
-    return value
 
 
 def _write_atomic(path: Path, text: str) -> None:
@@ -220,7 +211,7 @@ class SetStore:
             "done": len(done), "complete": len(done) == len(s.configurations),
             "configurations": done,
         }
-        _write_atomic(self.folder / "summary.json", json.dumps(_clean(summary), indent=1) + "\n")
+        _write_atomic(self.folder / "summary.json", json.dumps(json_safe(summary), indent=1) + "\n")
 
     def add(self, c: Configuration, f: Finished) -> None:
         """Append one configuration's rows (flushed), then record it in summary.json."""

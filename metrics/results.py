@@ -38,14 +38,14 @@ def new_run_dir(base: str | os.PathLike = "runs", label: str = "") -> Path:
     raise RuntimeError(f"could not create a new run folder under {base}")
 
 
-def _clean(value: Any) -> Any:
-    # JSON has no NaN: a missing CI (one trial) is written as null.
+def json_safe(value: Any) -> Any:
+    """``value`` with non-finite floats as None (JSON has no NaN: a CI of one trial is null)."""
     if isinstance(value, float) and not math.isfinite(value):
         return None
     if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
+        return {k: json_safe(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_clean(v) for v in value]
+        return [json_safe(v) for v in value]
     return value
 
 
@@ -68,7 +68,7 @@ class ResultWriter:
             "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
             **(extra_config or {}),
         }
-        (self.path / "config.json").write_text(json.dumps(_clean(config), indent=2) + "\n")
+        (self.path / "config.json").write_text(json.dumps(json_safe(config), indent=2) + "\n")
         self._csv_file = open(self.path / "trials.csv", "w", newline="")
         self._csv = csv.DictWriter(self._csv_file, fieldnames=self.columns)
         self._csv.writeheader()
@@ -85,7 +85,7 @@ class ResultWriter:
         """Write summary.json from the trials so far and return the summary."""
         self._csv_file.close()
         summary = summarize(self.scenario, self.engine, self.rows, extra)
-        (self.path / "summary.json").write_text(json.dumps(_clean(summary), indent=2) + "\n")
+        (self.path / "summary.json").write_text(json.dumps(json_safe(summary), indent=2) + "\n")
         return summary
 
     def close(self) -> None:
@@ -99,7 +99,7 @@ def summarize(scenario: Scenario, engine: str, rows: list[dict[str, Any]],
     """Means and 95% CI half-widths over trials, with the full configuration."""
     observation, observation_ci = mean_ci95([r["observation"] for r in rows])
     coverage, coverage_ci = mean_ci95([r["coverage"] for r in rows])
-    return _clean({
+    return json_safe({
         "engine": engine,
         "observation": observation,
         "observation_ci95": observation_ci,

@@ -60,7 +60,7 @@ from world.engine import initial_world
 from world.targets import move_targets
 from world.network import (COUNTER_NAMES, LATE_REQUESTS, LATE_RESPONSES, LOST_REQUESTS,
                            LOST_RESPONSES, REQUEST, RESPONSE, SENT_REQUESTS, SENT_RESPONSES,
-                           advance_links, message_fate, network_params)
+                           advance_links, message_fate, network_params, within_range)
 from world.transport import ALIVE, DATA, GONE, Inbox, Subscriptions, declare_reliable_publisher
 
 # Message statistics: the ideal engine's six counters first (same meaning, same order), then
@@ -97,7 +97,7 @@ def request_fates(pos, senders, bad, key, tick, p, delivered, delay, counters, a
 
     delivered: bool[n, n], delay: float[n, n] ([sender, receiver]); counters: int64 stats;
     alive: bool[n], False for failed robots (they receive nothing, as if absent).
-    The range test is the same expression as world.network.known_neighbours'.
+    The range test is world.network.within_range, as in known_neighbours.
     """
     n = pos.shape[0]
     r2 = p.comm_radius * p.comm_radius
@@ -107,9 +107,7 @@ def request_fates(pos, senders, bad, key, tick, p, delivered, delay, counters, a
             delivered[i, j] = False
             if j == i or not alive[j]:
                 continue
-            dx = pos[j, 0] - pos[i, 0]
-            dy = pos[j, 1] - pos[i, 1]
-            if dx * dx + dy * dy > r2:
+            if not within_range(pos, i, j, r2):
                 counters[OUT_OF_RANGE] += 1
                 continue
             counters[SENT_REQUESTS] += 1

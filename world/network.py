@@ -105,6 +105,14 @@ def message_fate(link_bad, key, tick, sender, receiver, kind, p):
     return delivered, delay
 
 
+@njit(cache=True, inline="always")
+def within_range(pos, i, j, r2) -> bool:
+    """|q_j - q_i|^2 <= r2: the communication-range test of both engines (one expression)."""
+    dx = pos[j, 0] - pos[i, 0]
+    dy = pos[j, 1] - pos[i, 1]
+    return dx * dx + dy * dy <= r2
+
+
 @njit(cache=True)
 def known_neighbours(pos, bad, key, tick, p, known, counters) -> None:
     """known[i, j] = robot i learns robot j's position this tick (steps 1-3 above).
@@ -119,9 +127,7 @@ def known_neighbours(pos, bad, key, tick, p, known, counters) -> None:
         for j in range(n):
             if j == i:
                 continue
-            dx = pos[j, 0] - pos[i, 0]
-            dy = pos[j, 1] - pos[i, 1]
-            if dx * dx + dy * dy > r2:
+            if not within_range(pos, i, j, r2):
                 known[i, j] = False
                 continue
             counters[SENT_REQUESTS] += 1
