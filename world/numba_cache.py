@@ -39,7 +39,8 @@ def cache_dir() -> Path:
     return base / "ldrt-swarm" / f"numba-{source_hash()}"
 
 
-if not os.environ.get("NUMBA_CACHE_DIR"):
+CHOSEN_HERE = not os.environ.get("NUMBA_CACHE_DIR")  # False: the user's NUMBA_CACHE_DIR is used
+if CHOSEN_HERE:
     _dir = cache_dir()
     numba.config.CACHE_DIR = str(_dir)
     # Child processes (agents, sweep workers) inherit the same folder without rehashing.
