@@ -502,14 +502,17 @@ class Broker:
 
     # ---- the three steps (virtual clock: barriers; wall clock: as messages come) --------
 
+    def _collect(self, step: _Step, entries: list, what: str) -> None:
+        """Virtual clock: hold this step's entries until the barrier; a second copy is invalid."""
+        if not step.pending.issuperset(e.robot for e in entries):
+            return self._invalid("duplicate", f"{what} already received this tick")
+        for e in entries:
+            step.entries[e.robot] = e
+            step.pending.discard(e.robot)
+
     def _on_requests(self, step: _Step, entries: list[wire.Request]) -> None:
         if self.clock == "virtual":
-            if not step.pending.issuperset(e.robot for e in entries):
-                return self._invalid("duplicate", "request already received this tick")
-            for e in entries:
-                step.entries[e.robot] = e
-                step.pending.discard(e.robot)
-            return
+            return self._collect(step, entries, "request")
         fresh = [e for e in entries if e.robot not in self._requested]
         if len(fresh) != len(entries):
             return self._invalid("duplicate", "request already received this tick")
@@ -525,12 +528,7 @@ class Broker:
             if (e.robot in self._answered) and self._answered[e.robot].intersection(to):
                 return self._invalid("duplicate", f"robot {e.robot} answered twice")
         if self.clock == "virtual":
-            if not step.pending.issuperset(e.robot for e in entries):
-                return self._invalid("duplicate", "responses already received this tick")
-            for e in entries:
-                step.entries[e.robot] = e
-                step.pending.discard(e.robot)
-            return
+            return self._collect(step, entries, "responses")
         for e in entries:
             self._answered.setdefault(e.robot, set()).update(e.to)
         self._relay_responses(entries)
@@ -540,12 +538,7 @@ class Broker:
             if not (math.isfinite(e.fx) and math.isfinite(e.fy)):
                 return self._invalid("non_finite_force", f"robot {e.robot}")
         if self.clock == "virtual":
-            if not step.pending.issuperset(e.robot for e in entries):
-                return self._invalid("duplicate", "command already received this tick")
-            for e in entries:
-                step.entries[e.robot] = e
-                step.pending.discard(e.robot)
-            return
+            return self._collect(step, entries, "command")
         if any(e.robot in self._tick_commands for e in entries):
             return self._invalid("duplicate", "command already received this tick")
         for e in entries:
