@@ -30,8 +30,10 @@ MAX_CELLS_PER_POINT = 4  # at most about 4 n cells: O(n) memory whatever the ext
 def build_grid(points, reach):
     """The grid of ``points`` (float[n, 2]) for partners within ``reach`` (> 0).
 
-    Returns (x0, y0, side, nx, ny, start, items): cell (cx, cy) is ``cy * nx + cx`` and holds
-    ``items[start[c]:start[c + 1]]``, point indices in ascending order.
+    Returns (x0, y0, side, nx, ny, start, items, xs, ys): cell (cx, cy) is ``cy * nx + cx``
+    and holds the points ``items[start[c]:start[c + 1]]``, in ascending order, whose
+    coordinates are ``xs``, ``ys`` at the same places (copied in cell order, so a search reads
+    memory in sequence). The three cells of a row of a neighbourhood are one range of items.
     """
     n = points.shape[0]
     x0 = y0 = 0.0
@@ -60,22 +62,42 @@ def build_grid(points, reach):
         counts[c + 1] += 1
     for c in range(nx * ny):
         counts[c + 1] += counts[c]
-    start = counts.copy()
     items = np.empty(n, dtype=np.int64)
+    xs = np.empty(n)
+    ys = np.empty(n)
     fill = counts[:-1].copy()
     for i in range(n):  # ascending i: each cell's items come out in ascending order
         c = cell[i]
         items[fill[c]] = i
+        xs[fill[c]] = points[i, 0]
+        ys[fill[c]] = points[i, 1]
         fill[c] += 1
-    return x0, y0, side, nx, ny, start, items
+    return x0, y0, side, nx, ny, counts, items, xs, ys
+
+
+@njit(cache=True, inline="always")
+def _index(v, v0, inv_side, count):
+    """floor((v - v0) / side) clamped to [0, count - 1] (a multiplication: the margin of the
+    side absorbs its rounding)."""
+    u = (v - v0) * inv_side
+    if not u >= 0.0:
+        return 0
+    return min(int(u), count - 1)
 
 
 @njit(cache=True, inline="always")
 def cell_of(x, y, x0, y0, side, nx, ny):
     """The cell holding (x, y) (clamped to the grid, for query points outside it)."""
-    cx = min(max(int(math.floor((x - x0) / side)), 0), nx - 1)
-    cy = min(max(int(math.floor((y - y0) / side)), 0), ny - 1)
-    return cy * nx + cx
+    inv = 1.0 / side
+    return _index(y, y0, inv, ny) * nx + _index(x, x0, inv, nx)
+
+
+@njit(cache=True, inline="always")
+def _neighbourhood(x, y, x0, y0, inv_side, nx, ny):
+    """(first column, end column, first row, end row) of the 3 x 3 cells around (x, y)."""
+    cx = _index(x, x0, inv_side, nx)
+    cy = _index(y, y0, inv_side, ny)
+    return max(cx - 1, 0), min(cx + 2, nx), max(cy - 1, 0), min(cy + 2, ny)
 
 
 @njit(cache=True, inline="always")
@@ -99,7 +121,8 @@ def partners_within(queries, points, grid, r2, strict, after_self):
     all-pairs loops. ``after_self`` (queries are the points themselves): only j > k, for
     symmetric pairs computed once.
     """
-    x0, y0, side, nx, ny, start, items = grid
+    x0, y0, side, nx, ny, start, items, xs, ys = grid
+    inv = 1.0 / side
     q = queries.shape[0]
     offsets = np.zeros(q + 1, dtype=np.int64)
     idx = np.empty(max(16, 8 * q), dtype=np.int64)
@@ -107,27 +130,24 @@ def partners_within(queries, points, grid, r2, strict, after_self):
     for k in range(q):
         xk = queries[k, 0]
         yk = queries[k, 1]
-        c = cell_of(xk, yk, x0, y0, side, nx, ny)
-        cx = c % nx
-        cy = c // nx
+        gx0, gx1, gy0, gy1 = _neighbourhood(xk, yk, x0, y0, inv, nx, ny)
         lo = used
-        for gy in range(max(cy - 1, 0), min(cy + 2, ny)):
-            for gx in range(max(cx - 1, 0), min(cx + 2, nx)):
-                g = gy * nx + gx
-                for p in range(start[g], start[g + 1]):
-                    j = items[p]
-                    if after_self and j <= k:
-                        continue
-                    dx = points[j, 0] - xk
-                    dy = points[j, 1] - yk
-                    d2 = dx * dx + dy * dy
-                    if d2 < r2 or (not strict and d2 == r2):
-                        if used == idx.shape[0]:
-                            grown = np.empty(2 * used, dtype=np.int64)
-                            grown[:used] = idx[:used]
-                            idx = grown
-                        idx[used] = j
-                        used += 1
+        for gy in range(gy0, gy1):
+            row = gy * nx
+            for p in range(start[row + gx0], start[row + gx1]):
+                j = items[p]
+                if after_self and j <= k:
+                    continue
+                dx = xs[p] - xk
+                dy = ys[p] - yk
+                d2 = dx * dx + dy * dy
+                if d2 < r2 or (not strict and d2 == r2):
+                    if used == idx.shape[0]:
+                        grown = np.empty(2 * used, dtype=np.int64)
+                        grown[:used] = idx[:used]
+                        idx = grown
+                    idx[used] = j
+                    used += 1
         _sort_segment(idx, lo, used)
         offsets[k + 1] = used
     return offsets, idx[:used]
@@ -135,27 +155,23 @@ def partners_within(queries, points, grid, r2, strict, after_self):
 
 @njit(cache=True)
 def any_within(queries, points, grid, r2):
-    """For each query point, whether some point lies within squared distance ``r2`` (``<=``)."""
-    x0, y0, side, nx, ny, start, items = grid
+    """For each query point, whether some point lies within squared distance ``r2`` (``<=``);
+    the distance is ``(queries[k] - points[j])`` squared and summed, x first."""
+    x0, y0, side, nx, ny, start, items, xs, ys = grid
+    inv = 1.0 / side
     found = np.zeros(queries.shape[0], dtype=np.bool_)
     for k in range(queries.shape[0]):
         xk = queries[k, 0]
         yk = queries[k, 1]
-        c = cell_of(xk, yk, x0, y0, side, nx, ny)
-        cx = c % nx
-        cy = c // nx
-        for gy in range(max(cy - 1, 0), min(cy + 2, ny)):
+        gx0, gx1, gy0, gy1 = _neighbourhood(xk, yk, x0, y0, inv, nx, ny)
+        for gy in range(gy0, gy1):
+            row = gy * nx
+            for p in range(start[row + gx0], start[row + gx1]):
+                dx = xk - xs[p]
+                dy = yk - ys[p]
+                if dx * dx + dy * dy <= r2:
+                    found[k] = True
+                    break
             if found[k]:
                 break
-            for gx in range(max(cx - 1, 0), min(cx + 2, nx)):
-                g = gy * nx + gx
-                for p in range(start[g], start[g + 1]):
-                    j = items[p]
-                    dx = queries[k, 0] - points[j, 0]
-                    dy = queries[k, 1] - points[j, 1]
-                    if dx * dx + dy * dy <= r2:
-                        found[k] = True
-                        break
-                if found[k]:
-                    break
     return found
