@@ -186,6 +186,25 @@ def validate(s: Scenario) -> Scenario:
 
 
 COVERAGE_SCRATCH = "the coverage scratch"
+COVERAGE_ARCS = "the coverage arc rows"
+
+
+def coverage_memory(s: Scenario) -> tuple[str, int]:
+    """(what, bytes) of one exact coverage computation of ``s`` (metrics.coverage).
+
+    Below metrics.coverage.CELL_MIN_N robots: the all-pairs scratch (COVERAGE_SCRATCH,
+    work_rows: ~96 n^2 bytes), reserved whole but touched only as far as discs overlap. From
+    there on the cell-list path allocates what it writes (COVERAGE_ARCS): two rows of 48 bytes
+    per overlapping pair of discs and eight per disc, with each disc overlapping, at uniform
+    positions, (n - 1) pi (2 sr)^2 / arena^2 others (all of them in a crowded arena).
+    """
+    from metrics.coverage import CELL_MIN_N, work_rows  # the kernel's own sizes
+
+    n = s.robots
+    if n < CELL_MIN_N:
+        return COVERAGE_SCRATCH, work_rows.py_func(n) * 6 * 8
+    overlaps = (n - 1) * min(1.0, math.pi * (2.0 * s.sensing_radius) ** 2 / s.arena_size ** 2)
+    return COVERAGE_ARCS, int((n * (2.0 * overlaps + 8.0) + 2.0 * n) * 48 + 96 * n)
 
 
 def memory_need(s: Scenario, engine: str, *, trials_at_once: int = 1, threads: int = 1,
@@ -194,16 +213,14 @@ def memory_need(s: Scenario, engine: str, *, trials_at_once: int = 1, threads: i
 
     ``engine`` "ideal": ``trials_at_once`` trials share one compiled batch (their per-step
     series and search tables are allocated together) and ``threads`` of them run at once, each
-    with its n x n link tables and a coverage scratch (metrics.coverage.work_rows: ~96 n^2
-    bytes). "networked": the broker's n x n tables (link state, delivery, delays, what each
-    robot knows and when) and one coverage scratch. ``recorded_states``: trajectory states kept
-    (steps + 1 per recorded trial). The scratch (COVERAGE_SCRATCH) is reserved whole but its
+    with its n x n link tables and a coverage computation (coverage_memory). "networked": the
+    broker's n x n tables (link state, delivery, delays, what each robot knows and when) and
+    one coverage computation. ``recorded_states``: trajectory states kept (steps + 1 per
+    recorded trial). The all-pairs coverage scratch (COVERAGE_SCRATCH) is reserved whole but its
     pages are touched only as far as sensing discs overlap; everything else is written through.
     """
-    from metrics.coverage import work_rows  # the scratch size is the kernel's own formula
-
     n, m, steps = s.robots, s.targets, s.steps
-    scratch = work_rows.py_func(n) * 6 * 8
+    coverage, scratch = coverage_memory(s)
     if engine == "ideal":
         batch = max(1, min(trials_at_once, s.trials))
         running = min(batch, max(1, threads))
@@ -211,13 +228,13 @@ def memory_need(s: Scenario, engine: str, *, trials_at_once: int = 1, threads: i
             "the per-step observation and coverage series": 2 * 8 * batch * steps,
             "the search-heading tables": 8 * batch * n * s.search_legs,
             "the n x n link tables of each running trial": running * (2 * n * n + n * m),
-            COVERAGE_SCRATCH: running * scratch,
+            coverage: running * scratch,
         }
     else:
         parts = {
             "the per-step observation and coverage series": 2 * 8 * steps,
             "the broker's n x n tables": 19 * n * n + n * m,
-            COVERAGE_SCRATCH: scratch,
+            coverage: scratch,
         }
     parts["the recorded trajectories"] = recorded_states * (n + m) * 2 * 8
     return parts

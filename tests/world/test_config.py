@@ -61,13 +61,19 @@ def test_an_arena_too_large_to_compute_in_is_refused():
 
 
 def test_memory_need_grows_with_what_the_engines_allocate():
-    from world.config import COVERAGE_SCRATCH, check_memory, memory_need
+    from metrics.coverage import work_rows
+    from world.config import COVERAGE_ARCS, COVERAGE_SCRATCH, check_memory, memory_need
 
     small = memory_need(Scenario(), "ideal", trials_at_once=50, threads=2)
     assert sum(small.values()) < 2**20
+    assert small[COVERAGE_SCRATCH] == work_rows.py_func(6) * 48  # all pairs (one trial): ~96 n^2 reserved
     big = memory_need(Scenario(robots=20_000, trials=50), "ideal", trials_at_once=50, threads=2)
     assert big["the n x n link tables of each running trial"] == 2 * (2 * 20_000**2 + 20_000 * 6)
-    assert big[COVERAGE_SCRATCH] > 70 * 2**30  # two trials at once, ~96 n^2 bytes each
+    # cell lists from metrics.coverage.CELL_MIN_N on: rows for the overlapping pairs, which in the
+    # 100 m arena are 28% of all pairs, and at the paper's density 3.4 per disc
+    assert 19 * 2**30 < big[COVERAGE_ARCS] < 21 * 2**30
+    dense = scenario_from_dict({"robots": 20_000, "targets": 20_000, "density": 12, "trials": 50})
+    assert memory_need(dense, "ideal", trials_at_once=50, threads=2)[COVERAGE_ARCS] < 40 * 2**20
     broker = memory_need(Scenario(robots=100_000), "networked")
     assert broker["the broker's n x n tables"] > 170 * 2**30
     long = memory_need(Scenario(trials=10**6, duration=1e7), "ideal", trials_at_once=10**6)
@@ -76,14 +82,15 @@ def test_memory_need_grows_with_what_the_engines_allocate():
     assert recorded["the recorded trajectories"] == (10**7 + 1) * 12 * 16
 
     check_memory(Scenario(), "ideal", available=2**30, total=2**30)
-    # 20,000 robots write 2.2 GiB (link tables, search tables) but reserve ~72 GiB of coverage scratch
-    check_memory(Scenario(robots=20_000, trials=50), "ideal", available=8 * 2**30, trials_at_once=50, threads=2)
-    with pytest.raises(ConfigError, match=r"reserves about 73.8 GiB of memory, mostly the coverage scratch "
-                                          r"of about 96 n\^2 .* more than this machine's 23.0 GiB"):
-        check_memory(Scenario(robots=20_000, trials=50), "ideal", available=8 * 2**30, total=23 * 2**30,
-                     trials_at_once=50, threads=2)
-    with pytest.raises(ConfigError, match=r"needs about 177.0 GiB of memory, mostly the broker's n x n "
-                                          r"tables .* and 22.0 GiB is available"):
+    check_memory(dense, "ideal", available=8 * 2**30, trials_at_once=50, threads=2)
+    with pytest.raises(ConfigError, match=r"needs about 22.5 GiB of memory, mostly the coverage arc rows "
+                                          r"\(20000 robots, 6 targets, 1000 steps\), and 8.0 GiB is available"):
+        check_memory(Scenario(robots=20_000, trials=50), "ideal", available=8 * 2**30, trials_at_once=50, threads=2)
+    with pytest.raises(ConfigError, match=r"reserves about 0.0 GiB of memory, mostly the coverage scratch "
+                                          r"of about 96 n\^2 .* more than this machine's 0.0 GiB"):
+        check_memory(Scenario(robots=300), "ideal", available=2**30, total=2**20)
+    with pytest.raises(ConfigError, match=r"needs about 429.8 GiB of memory, mostly the coverage arc rows "
+                                          r".* and 22.0 GiB is available"):
         check_memory(Scenario(robots=100_000), "networked", available=22 * 2**30)
 
 
