@@ -22,7 +22,7 @@ import signal
 import sys
 from typing import Any
 
-from cli.mission import check_run_memory, mission_parser, networked_options, scenario_from_args
+from cli.mission import animation_options, check_run_memory, mission_parser, networked_options, scenario_from_args
 from cli.output import print_summary
 from cli.parsing import fail, valid_name
 from cli.security import add_broker_flags, broker_settings
@@ -81,6 +81,7 @@ def main(argv: list[str]) -> int:
     scenario = scenario_from_args(args)
     args.engine = args.agents_per_process = None  # a run folder's config.json may name them: not ours
     clock, time_scale = networked_options(args)
+    animation, animation_ticks = animation_options(args)
     if not valid_name(args.run_id):
         fail(f"--run-id must match {wire.NAME_PATTERN}, got {args.run_id!r}", prog)
     for name in ("join_timeout", "step_timeout"):
@@ -124,7 +125,7 @@ def main(argv: list[str]) -> int:
             progress=not args.no_progress, picture=not args.no_snapshot, record_path=args.record,
             record_trials=args.record_trials, zenoh_config=args.zenoh_config,
             security=security, roster=roster, launched_by=launched_by,
-            snapshot_format=args.snapshot_format)
+            snapshot_format=args.snapshot_format, animation=animation, animation_ticks=animation_ticks)
 
     try:
         summary = asyncio.run(_main())

@@ -140,10 +140,33 @@ def mission_parser(prog: str = "launch.py", broker: bool = False) -> OneLinePars
         help="print the summary as one JSON object, alone on stdout (the human lines go to stderr)")
     add("--no-progress", action="store_true", help="no progress bar")
     add("--no-snapshot", action="store_true", help="do not draw the trial-0 snapshot")
+    add("--animate", type=Path, metavar="PATH",
+        help="also write trial 0 as an animation: PATH.gif (through Pillow, always available) or "
+             "PATH.mp4 (through ffmpeg, when it is on PATH)")
+    add("--view", nargs="?", type=int, const=8000, default=None, metavar="PORT",
+        help="networked: also serve a live view of the mission at http://127.0.0.1:PORT/ (default "
+             "port 8000; 0: any free port); on a terminal the page keeps the final state until Ctrl-C")
+    add("--animate-ticks", type=int, default=200, metavar="N",
+        help="ticks the animation shows, from the start (default 200; 10 frames per second)")
     add("--snapshot-format", choices=SNAPSHOT_FORMATS, default="png",
         help="snapshot.png (default), or a vector snapshot.pdf / snapshot.svg")
     add_version(p)
     return p
+
+
+def animation_options(args: argparse.Namespace) -> tuple[Path | None, int]:
+    """(path, ticks) of --animate/--animate-ticks (exits 2 with one line if unusable)."""
+    if args.animate_ticks < 1:
+        fail(f"--animate-ticks must be an integer >= 1, got {args.animate_ticks}")
+    if args.animate is None:
+        return None, args.animate_ticks
+    from experiments.animation import AnimationError, check_path  # matplotlib: only when asked
+
+    try:
+        check_path(args.animate)
+    except AnimationError as exc:
+        fail(str(exc))
+    return args.animate.resolve(), args.animate_ticks
 
 
 def _burst(text: str) -> dict:
@@ -229,6 +252,11 @@ def run_mission(argv: list[str]) -> int:
     args = mission_parser().parse_args(argv)
     scenario = scenario_from_args(args)
     engine = args.engine or "networked"
+    animation, animation_ticks = animation_options(args)
+    if args.view is not None and engine != "networked":
+        fail("--view needs the networked engine (the broker publishes what the page shows)")
+    if args.view is not None and not 0 <= args.view <= 65535:
+        fail(f"--view takes a port in [0, 65535], got {args.view}")
     # Imported here: the broker process parses these flags too and should not pay for them.
     from experiments.missions import ideal_memory_need, run_ideal_mission
     from experiments.results import RunFolderError, mark_unfinished, new_run_dir, prepare_run_dir, read_summary
@@ -244,6 +272,17 @@ def run_mission(argv: list[str]) -> int:
     except RunFolderError as exc:
         fail(str(exc))
     stop_on_sigterm()
+    printed = False
+
+    async def show_summary(summary: dict) -> None:
+        nonlocal printed
+        print_summary(summary, as_json=args.json)
+        printed = True
+        if args.view is not None and sys.stdin.isatty() and sys.stdout.isatty():
+            sys.stderr.write(f"the live view at {summary['view_url']} keeps the final state; "
+                             "Ctrl-C to stop\n")
+            await asyncio.Event().wait()
+
     try:
         if engine == "networked":
             from runtime.local import NetworkedError, run_networked_mission
@@ -252,15 +291,20 @@ def run_mission(argv: list[str]) -> int:
                 summary = asyncio.run(run_networked_mission(
                     scenario, out, clock=clock, time_scale=time_scale,
                     agents_per_process=args.agents_per_process, progress=not args.no_progress,
-                    picture=not args.no_snapshot, snapshot_format=args.snapshot_format))
+                    picture=not args.no_snapshot, snapshot_format=args.snapshot_format,
+                    animation=animation, animation_ticks=animation_ticks, view_port=args.view,
+                    on_summary=show_summary))
             except NetworkedError as exc:
                 mark_unfinished(out, scenario, engine, "failed", str(exc))
                 sys.stderr.write(f"launch.py: error: {exc}\n")
                 return 1
         else:
             summary = run_ideal_mission(scenario, out, progress=not args.no_progress,
-                                        picture=not args.no_snapshot, snapshot_format=args.snapshot_format)
+                                        picture=not args.no_snapshot, snapshot_format=args.snapshot_format,
+                                        animation=animation, animation_ticks=animation_ticks)
     except KeyboardInterrupt:
+        if printed:  # Ctrl-C while the live view showed the end: the mission itself completed
+            return 0
         marked = mark_unfinished(out, scenario, engine, "interrupted") or read_summary(out) or {}
         processes = "; every broker and agent process stopped" if engine == "networked" else ""
         sys.stderr.write(f"launch.py: interrupted after {marked.get('trials', 0)} of {scenario.trials} "
@@ -271,7 +315,8 @@ def run_mission(argv: list[str]) -> int:
         sys.stderr.write(f"launch.py: error: cannot write the results to {out}: "
                          f"{exc.strerror or exc}{f' ({exc.filename})' if exc.filename else ''}\n")
         return 1
-    print_summary(summary, as_json=args.json)
+    if not printed:
+        print_summary(summary, as_json=args.json)
     return 0
 
 

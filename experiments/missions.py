@@ -89,9 +89,21 @@ def snapshot(s: Scenario, path: Path, trial: int = 0, upto: int | None = None) -
                          s.arena_size, title=snapshot_title(s, upto, trial), upto=upto)
 
 
+def animate(s: Scenario, path: Path, robot_positions, target_positions, *, engine: str,
+            ticks: int | None, failures=()) -> Path:
+    """Write trial 0's animation (experiments.animation) to ``path``."""
+    from experiments.animation import animation_title, film_of_run, render  # matplotlib
+
+    film = film_of_run(s, 0, robot_positions, target_positions, failures=failures,
+                       title=animation_title(s, engine))
+    return render(film, path, ticks=ticks)
+
+
 def run_ideal_mission(s: Scenario, out_dir: Path, progress: bool = True, picture: bool = True,
-                      snapshot_format: str = "png") -> dict[str, Any]:
-    """Run all trials of ``s``, writing config, per-trial rows, summary and snapshot to out_dir.
+                      snapshot_format: str = "png", animation: Path | None = None,
+                      animation_ticks: int | None = None) -> dict[str, Any]:
+    """Run all trials of ``s``, writing config, per-trial rows, summary and snapshot to out_dir
+    (and trial 0's animation to ``animation``).
 
     Interrupted (Ctrl-C) or failed, the folder keeps its rows and summary.json says so.
     """
@@ -113,6 +125,11 @@ def run_ideal_mission(s: Scenario, out_dir: Path, progress: bool = True, picture
         summary = writer.finish({"messages": dict(writer.totals), "out": str(out_dir)})
     if picture:
         snapshot(s, out_dir / f"snapshot.{snapshot_format}", upto=snapshot_steps(s))
+    if animation is not None:
+        # Only the ticks shown are simulated (counter-based draws: the same first ticks).
+        ticks = s.steps if animation_ticks is None else min(s.steps, animation_ticks)
+        one = run_ideal(s.replace(trials=1, duration=ticks * s.dt), record=True)
+        animate(s, animation, one.robot_positions[0], one.target_positions[0], engine="ideal", ticks=ticks)
     return summary
 
 
@@ -143,8 +160,10 @@ async def serve_networked_mission(scenario: Scenario, listen: list[str], run: st
                                   security: dict[str, Any] | None = None,
                                   roster: dict[str, tuple[int, ...] | None] | None = None,
                                   launched_by: dict[str, Any] | None = None,
-                                  snapshot_format: str = "png") -> dict[str, Any]:
-    """Open the router, run the mission for the agents that join, write the run folder.
+                                  snapshot_format: str = "png", animation: Path | None = None,
+                                  animation_ticks: int | None = None) -> dict[str, Any]:
+    """Open the router, run the mission for the agents that join, write the run folder (and
+    trial 0's animation to ``animation``).
 
     The folder gets what the ideal engine's gets (config.json, trials.csv row by row,
     summary.json, snapshot of trial 0, drawn from the networked trajectories) with the
@@ -190,7 +209,7 @@ async def serve_networked_mission(scenario: Scenario, listen: list[str], run: st
             emitter.emit("listening", endpoints=listen, run=run)
             broker = Broker(session, scenario, run, clock=clock, time_scale=time_scale,
                             join_timeout=join_timeout, step_timeout=step_timeout,
-                            record_trials=max(record_trials, 1 if picture else 0), on_event=on_event,
+                            record_trials=max(record_trials, 1 if (picture or animation) else 0), on_event=on_event,
                             roster=roster)
             started = time.perf_counter()
             try:
@@ -239,6 +258,9 @@ async def serve_networked_mission(scenario: Scenario, listen: list[str], run: st
         plot_snapshot(out_dir / f"snapshot.{snapshot_format}", records[0].robot_positions,
                       records[0].target_positions, s.sensing_radius, s.arena_size, upto=upto,
                       title=snapshot_title(s, upto, engine=f"networked, {clock} clock"))
+    if animation is not None and records and records[0].robot_positions is not None:
+        animate(scenario, animation, records[0].robot_positions, records[0].target_positions,
+                engine=f"networked, {clock} clock", ticks=animation_ticks, failures=broker.failures)
     emitter.emit("summary", summary=summary)
     return summary
 

@@ -30,6 +30,7 @@ import socket
 import sys
 import tempfile
 import time
+from collections.abc import Awaitable, Callable
 from pathlib import Path
 from typing import Any
 
@@ -185,7 +186,10 @@ async def run_networked_mission(s: Scenario, out_dir: Path, *, clock: str = "vir
                                 host: str = "127.0.0.1", join_timeout: float = 30.0,
                                 step_timeout: float = 2.0, record_path: Path | None = None,
                                 record_trials: int = 1, command: list[str] | None = None,
-                                snapshot_format: str = "png") -> dict[str, Any]:
+                                snapshot_format: str = "png", animation: Path | None = None,
+                                animation_ticks: int | None = None, view_port: int | None = None,
+                                on_summary: Callable[[dict[str, Any]], Awaitable[None]] | None = None,
+                                ) -> dict[str, Any]:
     """Run the mission with a broker process and agent processes; return the broker's summary.
 
     The summary (the ideal engine's keys plus message statistics) gains ``startup_s``: wall
@@ -197,6 +201,11 @@ async def run_networked_mission(s: Scenario, out_dir: Path, *, clock: str = "vir
     (docs/security.md). ``step_timeout`` is the broker's deadline (``--deadline``).
     ``command`` (default ``sys.argv``) is what the run folder records as the user's command.
     ``out_dir`` must be new or empty (the caller checks it).
+
+    ``view_port``: also start ``launch.py view`` on that port (0: any free one) as a read-only
+    identity of its own; its URL is printed on stderr and put in the summary as ``view_url``.
+    ``on_summary`` is awaited with the summary before the processes are stopped (a caller
+    that wants the page to keep showing the end waits there).
     """
     from tqdm import tqdm
 
@@ -214,13 +223,15 @@ async def run_networked_mission(s: Scenario, out_dir: Path, *, clock: str = "vir
     children = _Children(write=lambda line: tqdm.write(line, file=sys.stderr))
     handed = _HandedFiles()
     password = secrets.token_urlsafe(24)
+    viewer_password = secrets.token_urlsafe(24)
     launched_by = json.dumps({"command": list(sys.argv if command is None else command),
                               "agents_per_process": agents_per_process})
     bar = tqdm(total=s.trials * s.steps, desc=f"{s.strategy} networked", unit="tick",
                file=sys.stderr, disable=not progress, leave=False)
     try:
         scenario_file = handed.add("scenario", json.dumps(scenario_to_dict(s)))
-        users_file = handed.add("users", dictionary_text([Credentials("agents", password)]))
+        users_file = handed.add("users", dictionary_text([Credentials("agents", password),
+                                                          Credentials("viewer", viewer_password)]))
         for attempt in range(LISTEN_ATTEMPTS):
             endpoint = f"tcp/{host}:{free_port(host)}"
             argv = [sys.executable, str(LAUNCH), "broker", "--config", scenario_file,
@@ -228,12 +239,17 @@ async def run_networked_mission(s: Scenario, out_dir: Path, *, clock: str = "vir
                     "--events", "--exit-with-parent", "--no-progress", "--clock", clock,
                     "--time-scale", repr(float(time_scale)), "--join-timeout", repr(join_timeout),
                     "--step-timeout", repr(step_timeout), "--record-trials", str(record_trials),
-                    "--users", users_file, "--grant", "agents=*", "--launched-by", launched_by,
+                    "--users", users_file, "--grant", "agents=*", "--grant", "viewer=view",
+                    "--launched-by", launched_by,
                     "--snapshot-format", snapshot_format]
             if not picture:
                 argv.append("--no-snapshot")
             if record_path is not None:
                 argv += ["--record", str(record_path)]
+            if animation is not None:
+                argv += ["--animate", str(animation)]
+                if animation_ticks is not None:
+                    argv += ["--animate-ticks", str(animation_ticks)]
             broker = await children.start("broker", argv, stdout=asyncio.subprocess.PIPE,
                                           pass_fds=handed.fds)
             # Agents start at once (their imports overlap the broker's); their client sessions
@@ -253,7 +269,23 @@ async def run_networked_mission(s: Scenario, out_dir: Path, *, clock: str = "vir
             "--ids", f"0-{s.robots - 1}", "--agents-per-process", str(agents_per_process),
             "--run-id", run, "--exit-with-parent", "--join-timeout", repr(join_timeout),
             "--user", "agents"], env={**os.environ, PASSWORD_ENV: password})
+        view_url = None
+        if view_port is not None:
+            viewer = await children.start("viewer", [
+                sys.executable, str(LAUNCH), "view", "--connect", endpoint, "--run-id", run,
+                "--port", str(view_port), "--user", "viewer", "--exit-with-parent"],
+                env={**os.environ, PASSWORD_ENV: viewer_password}, stdout=asyncio.subprocess.PIPE)
+            line = (await viewer.stdout.readline()).decode(errors="replace").strip()
+            if not line.startswith("live view of run"):
+                raise NetworkedError(f"the viewer did not start (exit status {await viewer.wait()})")
+            view_url = line.rsplit(" ", 1)[-1]
+            bar.write(f"live view: {view_url}", file=sys.stderr)
         summary = await _follow(broker, children, bar, t0)
+        if view_url is not None:
+            summary["view_url"] = view_url
+        if on_summary is not None:
+            bar.close()
+            await on_summary(summary)
         return summary
     except (asyncio.CancelledError, KeyboardInterrupt):
         children.quiet = True  # stopped by the user: the children's last words are noise
@@ -277,9 +309,9 @@ async def _follow(broker: asyncio.subprocess.Process, children: _Children, bar, 
     summary: dict[str, Any] | None = None
     startup_s: float | None = None
     done_ticks = 0
-    agents = [p for name, p in children.procs if name != "broker"]
+    agents = [p for name, p in children.procs if name == "agents"]
     watchers = {asyncio.ensure_future(p.wait()): name for name, p in children.procs
-                if name != "broker"}
+                if name == "agents"}
     reader = asyncio.ensure_future(broker.stdout.readline())
     try:
         while True:

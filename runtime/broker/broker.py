@@ -44,8 +44,9 @@ more, and the results say the run failed.
 The class is assembled from one mixin per job, each in its own file, all sharing the
 broker's state: runtime.broker.admission (who may join), runtime.broker.incoming (decoding
 and validating what nodes send, the virtual clock's barriers), runtime.broker.wall (the wall
-clock's relays), runtime.broker.failures (failing robots and telling their nodes); this file
-holds the mission loop and what is sent out.
+clock's relays), runtime.broker.failures (failing robots and telling their nodes),
+runtime.broker.outgoing (what the nodes are told); this file holds the mission loop, and the
+state stream for viewers (runtime.state_stream).
 """
 
 from __future__ import annotations
@@ -62,12 +63,13 @@ import numpy as np
 import zenoh
 
 from metrics.coverage import covered_area
-from metrics.observation import observed_fraction, sensed_targets
+from metrics.observation import observed_fraction
 from runtime import wire
 from runtime.broker.admission import Admission, BrokerError, Node
 from runtime.broker.delivery import request_fates, response_fates, warm_up
 from runtime.broker.failures import Failures
 from runtime.broker.incoming import Incoming, Step
+from runtime.broker.outgoing import Outgoing
 from runtime.broker.records import (
     REQUESTS_DELIVERED,
     RESPONSES_DELIVERED,
@@ -76,6 +78,7 @@ from runtime.broker.records import (
     TrialRecord,
 )
 from runtime.broker.wall import WallClock
+from runtime.state_stream import DEFAULT_RATE, StateStream
 from runtime.transport import Inbox, Subscriptions
 from runtime.warmup import warm_up_telling
 from swarm.dynamics import apply_dynamics, dynamics_params
@@ -91,7 +94,7 @@ DEFAULT_DEADLINE_S = 2.0  # wall seconds a step waits for a live robot before it
 FIRST_DEADLINE_S = 10.0
 
 
-class Broker(Admission, Incoming, WallClock, Failures):
+class Broker(Admission, Incoming, Outgoing, WallClock, Failures):
     """Runs one mission (all trials) for the agents that join over ``session``.
 
     ``on_event(name, data)`` is called with "started" (all robots joined), "tick"
@@ -103,7 +106,8 @@ class Broker(Admission, Incoming, WallClock, Failures):
                  step_timeout: float = DEFAULT_DEADLINE_S, record_trials: int = 1,
                  on_event: Callable[[str, Any], None] | None = None,
                  log: Callable[[str], None] | None = None,
-                 roster: dict[str, tuple[int, ...] | None] | None = None) -> None:
+                 roster: dict[str, tuple[int, ...] | None] | None = None,
+                 state_rate: float | None = DEFAULT_RATE) -> None:
         if clock not in CLOCKS:
             raise ValueError(f"clock must be one of {', '.join(CLOCKS)}, got {clock!r}")
         if not (time_scale > 0 and math.isfinite(time_scale)):
@@ -149,6 +153,10 @@ class Broker(Admission, Incoming, WallClock, Failures):
         # --grant: node name -> the robots it may join as (None: any); None: no restriction.
         # Zenoh's ACL makes the node name an authenticated identity (docs/security.md).
         self.roster = roster
+        # The state stream for viewers (runtime.state_stream): None turns it off.
+        self.state_rate = state_rate
+        self._state: StateStream | None = None
+        self._heard_tick = np.zeros((scenario.robots, scenario.robots), dtype=np.bool_)
 
     # ---- entry point ---------------------------------------------------------------------
 
@@ -165,6 +173,8 @@ class Broker(Admission, Incoming, WallClock, Failures):
             subs.subscribe(wire.all_up_keys(self.run_id))
             subs.watch_liveliness(wire.all_node_tokens(self.run_id))
             subs.declare_token(wire.broker_token_key(self.run_id))
+            if self.state_rate is not None:
+                self._state = StateStream(self.session, self.run_id, self.s, self.clock, self.state_rate)
             # Load (or compile) the world model while the agents join, not in the first tick.
             warming = asyncio.ensure_future(asyncio.to_thread(
                 warm_up_telling, lambda: warm_up(self.s), (request_fates, covered_area),
@@ -191,68 +201,22 @@ class Broker(Admission, Incoming, WallClock, Failures):
             self._ending = True
             try:
                 self._broadcast(wire.End(reason=reason))
+                if self._state is not None:
+                    self._state.publish_end(reason, sorted(self.failed))
                 if orderly:
                     # Give End time to arrive before our token goes: an agent that sees the
                     # token vanish first would report "broker gone" instead of the reason.
                     await self._await_leaves(2.0 if reason == "done" else 0.5)
             finally:
                 subs.close()
+                if self._state is not None:
+                    self._state.close()
                 for node in self.nodes.values():
                     try:
                         node.publisher.undeclare()
                     except zenoh.ZError:
                         pass
         return self.trials
-
-    # ---- outgoing ------------------------------------------------------------------------
-
-    def _send(self, node: Node, msg: Any) -> None:
-        node.publisher.put(wire.encode(msg))
-        self._wire_sent += 1
-
-    def _send_all(self, batch: list[tuple[Node, Any]]) -> None:
-        """Encode a whole step's messages first, then put them back to back: Zenoh batches
-        consecutive puts (~12 us each) but wakes its transmit thread per put when Python work
-        separates them (~60 us each on two busy cores)."""
-        payloads = [(node.publisher, wire.encode(msg)) for node, msg in batch]
-        for publisher, payload in payloads:
-            publisher.put(payload)
-        self._wire_sent += len(payloads)
-
-    def _broadcast(self, msg: Any) -> None:
-        payload = wire.encode(msg)
-        for node in self.nodes.values():
-            try:
-                node.publisher.put(payload)
-                self._wire_sent += 1
-            except zenoh.ZError:
-                pass
-
-    def _send_sensing(self, trial: int, tick: int) -> None:
-        pos, vel, heading = self._pos, self._vel, self._heading
-        tpos = self._tpos
-        sensed = self._sensed
-        sensed_targets(pos, tpos, self.s.sensing_radius, sensed)
-        now = tick * self.s.dt
-        batch = []
-        failed = self.failed
-        for node in self.nodes.values():
-            items = []
-            for i in node.robots:
-                if failed and i in failed and (self.clock == "virtual" or failed[i] == "disconnected"):
-                    continue  # wall clock: a robot that may come back keeps being told its state
-                ids = np.flatnonzero(sensed[i])
-                items.append(wire.RobotSensing(
-                    robot=i, x=float(pos[i, 0]), y=float(pos[i, 1]), vx=float(vel[i, 0]),
-                    vy=float(vel[i, 1]), heading=float(heading[i]), target_ids=ids.tolist(),
-                    target_x=tpos[ids, 0].tolist(), target_y=tpos[ids, 1].tolist()))
-            if items:
-                batch.append((node, wire.Sensing(trial=trial, tick=tick, time=now, robots=items)))
-        self._send_all(batch)
-
-    def _heard(self, robot: int, senders: np.ndarray, arrival: np.ndarray) -> wire.Heard:
-        return wire.Heard(robot=robot, senders=senders.tolist(), x=self._pos[senders, 0].tolist(),
-                          y=self._pos[senders, 1].tolist(), arrival=arrival.tolist())
 
     # ---- one trial -----------------------------------------------------------------------
 
@@ -300,6 +264,9 @@ class Broker(Admission, Incoming, WallClock, Failures):
             self._tick = t
             self._now = (trial, t)
             next_start = await run_tick(trial, t, next_start)
+            shown = self._state is not None and self._state.due(t == steps - 1)
+            if shown:  # the viewers see the state every robot decided on
+                start_pos, start_tpos = self._pos.copy(), self._tpos.copy()
             if self.failed:  # failed robots stop where they are
                 down = np.flatnonzero(~self._alive)
                 self._force[down] = 0.0
@@ -314,6 +281,8 @@ class Broker(Admission, Incoming, WallClock, Failures):
             if record:
                 robot_track[t + 1] = self._pos
                 target_track[t + 1] = self._tpos
+            if shown:
+                self._show(trial, t, start_pos, start_tpos, obs[:t + 1], cov[:t + 1])
             self.on_event("tick", (trial, t + 1, steps))
             if self._no_robot_can_return():  # nothing is tracking any more: stop here
                 ticks = t + 1
@@ -330,6 +299,19 @@ class Broker(Admission, Incoming, WallClock, Failures):
                            target_track, time.perf_counter() - started, ticks=ticks,
                            failures=events, robots_failed=len(failed),
                            robots_live_at_end=int(self._alive.sum()))
+
+    def _show(self, trial: int, t: int, pos: np.ndarray, tpos: np.ndarray, obs: np.ndarray,
+              cov: np.ndarray) -> None:
+        """Publish tick ``t`` on the state stream (positions at its start, its links)."""
+        r2 = self.s.comm_radius * self.s.comm_radius
+        d2 = ((pos[:, None, :] - pos[None, :, :]) ** 2).sum(axis=-1)
+        in_range = d2 <= r2
+        np.fill_diagonal(in_range, False)
+        self._state.publish_tick(
+            trial=trial, tick=t, robot_pos=pos, target_pos=tpos, heard=self._heard_tick,
+            in_range=in_range, alive=self._alive, observation=obs[-1], coverage=cov[-1],
+            observation_mean=100.0 * float(obs.mean()), coverage_mean=100.0 * float(cov.mean()),
+            messages=dict(zip(STAT_NAMES, self._stats.tolist(), strict=True)))
 
     async def _virtual_tick(self, trial: int, t: int, _start: float) -> float:
         """One lock-step tick: three barriers; deliveries decided in simulated time."""
@@ -370,6 +352,7 @@ class Broker(Admission, Incoming, WallClock, Failures):
         known = np.zeros((n, n), dtype=np.bool_)
         known_at = np.zeros((n, n))
         known[requesters[on_time], responders[on_time]] = True
+        self._heard_tick = known  # what the state stream shows
         known_at[requesters[on_time], responders[on_time]] = arrival[on_time]
         self._stats[RESPONSES_DELIVERED] += int(np.count_nonzero(on_time & alive[requesters]))
         batch = []

@@ -43,6 +43,7 @@ class WallClock:
             self._last_heard[:] = self._tick_start + self.first_deadline - self.step_timeout
         self._check_silence()
         self._delivered[:] = False
+        self._heard_tick = np.zeros_like(self._delivered)
         self._requested: set[int] = set()
         self._answered = {}
         self._tick_commands = {}
@@ -131,6 +132,8 @@ class WallClock:
                 return
             self._stats[RESPONSES_DELIVERED] += 1
         arrival = (now - self._tick_start) * self.time_scale  # simulated s after tick start
+        if kind is wire.ResponseDelivery:
+            self._heard_tick[receiver, sender] = True  # what the state stream shows
         node = self.nodes[self.owner[receiver]]
         heard = wire.Heard(robot=receiver, senders=[sender], x=[float(self._pos[sender, 0])],
                            y=[float(self._pos[sender, 1])], arrival=[arrival])
