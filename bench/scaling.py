@@ -55,9 +55,10 @@ def time_ideal_point(n: int, density: float, seconds: float, repeat: int) -> dic
     trials, steps = 2, 20  # two trials: both numba threads busy
     while True:  # grow the run until it takes long enough to time
         s = at_density(n, density, trials=trials, duration=float(steps))
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         run_ideal(s)
         wall = time.perf_counter() - start
+        cpu = time.process_time() - cpu
         if wall >= seconds or steps >= 1000 and trials >= 100:
             break
         grow = min(10.0, max(1.2, 1.1 * seconds / max(wall, 1e-3)))
@@ -65,13 +66,17 @@ def time_ideal_point(n: int, density: float, seconds: float, repeat: int) -> dic
             steps = min(1000, int(steps * grow))
         else:
             trials = min(100, int(trials * grow))
-    best = wall
+    best, best_cpu = wall, cpu
     for _ in range(repeat - 1):
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         run_ideal(s)
-        best = min(best, time.perf_counter() - start)
+        wall = time.perf_counter() - start
+        if wall < best:
+            best, best_cpu = wall, time.process_time() - cpu
+    # CPU seconds (all threads) beside the wall: wall * cores well above CPU means the run
+    # waited for cores that other work held.
     return {"n": n, "arena_m": s.arena_size, "trials": trials, "steps": s.steps, "wall_s": best,
-            "robot_steps_per_s": n * trials * s.steps / best}
+            "cpu_s": best_cpu, "robot_steps_per_s": n * trials * s.steps / best}
 
 
 def time_networked_point(n: int, density: float, ticks: int, max_processes: int) -> dict:
@@ -166,14 +171,15 @@ def main(argv: list[str] | None = None) -> int:
     ideal, networked = [], []
     if args.ideal:
         print("\n| n = m | arena (m) | trials x steps | wall (best of "
-              f"{args.repeat}) | robot-steps/s | load average before |")
-        print("| --- | --- | --- | --- | --- | --- |")
+              f"{args.repeat}) | CPU of that run | robot-steps/s | load average before |")
+        print("| --- | --- | --- | --- | --- | --- | --- |")
     for n in args.ideal:
         load = os.getloadavg()[0]
         point = {**time_ideal_point(n, args.density, args.seconds, args.repeat), "load": load}
         ideal.append(point)
         print(f"| {n:,} | {point['arena_m']:.1f} | {point['trials']} x {point['steps']} | "
-              f"{point['wall_s']:.3f} s | {point['robot_steps_per_s'] / 1e6:.2f} M | {load:.2f} |", flush=True)
+              f"{point['wall_s']:.3f} s | {point['cpu_s']:.3f} s | {point['robot_steps_per_s'] / 1e6:.2f} M | "
+              f"{load:.2f} |", flush=True)
     if args.networked:
         print("\n| n = m | arena (m) | robots/process | agent processes | ticks | start-up (s) | ticks/s | "
               "broker peak memory (MiB) | load average before |")
