@@ -29,6 +29,7 @@ from world.config import (
     ATTRACTIONS,
     DENSITY_AREAS,
     DYNAMICS,
+    RADIOS,
     SEARCH_WALLS,
     STRATEGIES,
     TARGET_SPEEDS,
@@ -71,6 +72,8 @@ FLAG_OF_FIELD = {
     "target_max_speed": "--target-max-speed", "max_turn_rate": "--max-turn-rate",
     "network.loss": "--loss", "network.latency": "--latency", "network.jitter": "--jitter",
     "network.decision_time": "--decision-time", "network.burst": "--burst",
+    "network.radio": "--radio", "network.radio_width": "--radio-width",
+    "network.command_loss": "--command-loss", "memory": "--memory", "extrapolate": "--extrapolate",
 }
 
 
@@ -125,6 +128,17 @@ def mission_parser(prog: str = "launch.py", broker: bool = False) -> OneLinePars
     add("--latency", type=float, help="message latency in simulated seconds (default 0)")
     add("--jitter", type=float, help="extra latency uniform in [0, JITTER) s (default 0)")
     add("--decision-time", type=float, help="when robots decide, s after tick start (default 0.5)")
+    add("--radio", choices=RADIOS,
+        help="disc (default): delivery within --comm-radius only; soft: each message received with "
+             "probability 1/(1+exp((d-cr)/w)), w = --radio-width")
+    add("--radio-width", type=float, help="soft radio: logistic width w in m (default 3)")
+    add("--command-loss", type=float,
+        help="probability that a robot's command misses its tick (zero force; default 0)")
+    add("--memory", type=int, metavar="K",
+        help="use a neighbour's last report while at most K ticks old; late responses become "
+             "memory (default 0: only this tick's responses)")
+    add("--extrapolate", action="store_true", default=None,
+        help="advance a remembered neighbour's position by its velocity x age")
     add("--clock", choices=["virtual", "wall"],
         help="networked: virtual (default; deterministic, simulated time) or wall (real timers, "
              "time scaled; NOT deterministic)")
@@ -183,8 +197,8 @@ def _burst(text: str) -> dict:
 
 SCENARIO_FLAGS = ("robots", "targets", "strategy", "seed", "trials", "duration", "dt", "alpha", "beta",
                   "attraction", "dynamics", "density_area", "target_speed", "search_leg", "search_wall",
-                  "arena_size",
-                  "robot_max_speed", "target_max_speed", "max_turn_rate", "sensing_radius", "comm_radius")
+                  "arena_size", "robot_max_speed", "target_max_speed", "max_turn_rate", "sensing_radius",
+                  "comm_radius", "memory", "extrapolate")
 
 
 def scenario_from_args(args: argparse.Namespace) -> Scenario:
@@ -217,7 +231,7 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
         fail("--loss and --burst cannot be combined: --burst replaces --loss (give the loss in "
              "each state as --burst PGB,PBG,LOSS_GOOD,LOSS_BAD)", prog)
     network = dict(data.get("network") or {})
-    for field in ("loss", "latency", "jitter", "decision_time"):
+    for field in ("loss", "latency", "jitter", "decision_time", "radio", "radio_width", "command_loss"):
         value = getattr(args, field)
         if value is not None:
             network[field] = value

@@ -15,6 +15,7 @@ import csv
 import hashlib
 import io
 import json
+import math
 import os
 import time
 import zipfile
@@ -221,8 +222,10 @@ class SetStore:
 
 
 def make_entry(c: Configuration, observation: list[float], coverage: list[float], seconds: float,
-               run: str, reused_from: str | None = None) -> dict[str, Any]:
-    """summary.json's entry of one finished configuration, with the checksum of its rows."""
+               run: str, reused_from: str | None = None,
+               estimates: dict[str, list[float]] | None = None) -> dict[str, Any]:
+    """summary.json's entry of one finished configuration, with the checksum of its rows (and,
+    for a set that asks for them, the mean and 95% CI of each of the engine's estimates)."""
     obs_mean, obs_ci = mean_ci95(observation)
     cov_mean, cov_ci = mean_ci95(coverage)
     entry = {
@@ -237,6 +240,12 @@ def make_entry(c: Configuration, observation: list[float], coverage: list[float]
     }
     if reused_from:
         entry["reused_from"] = reused_from
+    if estimates:  # mean and 95% CI over trials of each per-trial estimate (NaN trials left out)
+        entry["estimates"] = {}
+        for name, values in estimates.items():
+            finite = [v for v in values if math.isfinite(v)]
+            mean, ci = mean_ci95(finite)
+            entry["estimates"][name] = {"mean": mean, "ci95": ci, "trials": len(finite)}
     return entry
 
 

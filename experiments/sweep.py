@@ -105,6 +105,8 @@ class _SweepFile(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     trials: int = 100
     seed: int = 0
     record: bool = False  # keep trajectories (needed by snapshot plots)
+    estimates: bool = False  # also measure LDRT's inputs (world.engine.ESTIMATE_NAMES)
+    coverage: bool = True  # false: skip eq. 2 (coverage NaN), for sets that never report it
     base: dict[str, Any] = {}
     axis: list[dict[str, Any]] = []
     plot: list[Plot] = []
@@ -121,6 +123,8 @@ class Configuration:
     point: dict[str, Any]  # axis key -> value at this grid point
     scenario: Scenario
     record: bool
+    estimates: bool = False  # also measure world.engine.ESTIMATE_NAMES (summary entry)
+    coverage: bool = True  # False: coverage not computed (NaN)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -139,6 +143,7 @@ class Sweep:
     plots: tuple[Plot, ...]
     configurations: tuple[Configuration, ...]  # tuned keys at their base values until chosen
     tune: Tune | None = None  # chosen from another set's results (experiments.tuning)
+    estimates: bool = False
 
     @property
     def axis_keys(self) -> tuple[str, ...]:
@@ -146,9 +151,14 @@ class Sweep:
         return tuple(k for axis in self.axes for k in axis)
 
 
-def configuration_id(scenario: Scenario, record: bool) -> str:
-    """Stable short id of what a configuration computes (its scenario and the record flag)."""
-    blob = msgspec.json.encode({"scenario": scenario, "record": record})
+def configuration_id(scenario: Scenario, record: bool, estimates: bool = False,
+                     coverage: bool = True) -> str:
+    """Stable short id of what a configuration computes (its scenario and the record,
+    estimates and coverage flags; the last two only when not at their defaults, so older ids
+    stay as they were)."""
+    blob = msgspec.json.encode({"scenario": scenario, "record": record,
+                                **({"estimates": True} if estimates else {}),
+                                **({"coverage": False} if not coverage else {})})
     return hashlib.sha256(blob).hexdigest()[:16]
 
 
@@ -352,15 +362,17 @@ def parse_sweep(text: str, path: str | Path = "<sweep>", trials: int | None = No
             scenario = check.scenario(data, origin,
                                       f" (at grid point {where_point})" if point else "")
             configurations.append(Configuration(
-                set_name=spec.name, id=configuration_id(scenario, record), strategy=strategy,
-                point=point, scenario=scenario, record=record))
+                set_name=spec.name, id=configuration_id(scenario, record, spec.estimates, spec.coverage),
+                strategy=strategy, point=point, scenario=scenario, record=record,
+                estimates=spec.estimates, coverage=spec.coverage))
     if record and len(configurations) > 100:
         check.fail(("record",), f"record keeps every trajectory: at most 100 configurations, "
                                 f"this sweep has {len(configurations)}")
     return Sweep(path=path, name=spec.name, title=spec.title or spec.name,
                  strategies=tuple(spec.strategies), trials=count, seed=spec.seed, record=record,
                  base=base, axes=tuple(axes), plots=tuple(spec.plot),
-                 configurations=tuple(configurations), tune=spec.tune)
+                 configurations=tuple(configurations), tune=spec.tune,
+                 estimates=spec.estimates)
 
 
 def _check_tune(check: _Checker, spec: _SweepFile, fixed: set[str]) -> None:
@@ -397,6 +409,7 @@ def with_tuned(sweep: Sweep, chosen: dict[str, dict[str, Any]]) -> Sweep:
             _set_dotted(data, key, value)
         scenario = scenario_from_dict(data)  # converts as a file's values are (1 -> 1.0)
         configurations.append(Configuration(
-            set_name=c.set_name, id=configuration_id(scenario, c.record), strategy=c.strategy,
-            point={**c.point, **values}, scenario=scenario, record=c.record))
+            set_name=c.set_name, id=configuration_id(scenario, c.record, c.estimates, c.coverage),
+            strategy=c.strategy, point={**c.point, **values}, scenario=scenario, record=c.record,
+            estimates=c.estimates, coverage=c.coverage))
     return dataclasses.replace(sweep, configurations=tuple(configurations))

@@ -41,7 +41,7 @@ except ImportError:
     pack = msgspec.msgpack.encode
     unpack = msgspec.msgpack.decode
 
-SCHEMA = 2
+SCHEMA = 3
 MISTAKES = ("none", "float32", "bad-entry", "empty-responses", "slow-first-tick")
 SLOW_FIRST_TICK_S = 3.0  # longer than the tests' deadline, shorter than the first one
 
@@ -222,7 +222,8 @@ def mission(up, inbox: queue.Queue, welcome: dict, ids: list[int], mistake: str)
                 robot = robots[entry["robot"]]
                 if entry["senders"] or mistake == "empty-responses":  # nothing heard: nothing owed
                     responses.append({"robot": robot.robot, "x": robot.sensing["x"],
-                                      "y": robot.sensing["y"], "to": entry["senders"]})
+                                      "y": robot.sensing["y"], "vx": robot.sensing["vx"],
+                                      "vy": robot.sensing["vy"], "to": entry["senders"]})
             if responses:
                 up.put(pack({"type": "responses", "trial": trial, "tick": tick,
                              "responses": responses}))
@@ -230,8 +231,9 @@ def mission(up, inbox: queue.Queue, welcome: dict, ids: list[int], mistake: str)
             heard = []
             for entry in msg["robots"]:
                 robot = robots[entry["robot"]]
-                for j, x, y in zip(entry["senders"], entry["x"], entry["y"], strict=True):
-                    robot.neighbours[j] = (x, y)
+                for j, x, y, sent in zip(entry["senders"], entry["x"], entry["y"], entry["sent"], strict=True):
+                    if sent == tick:  # this tick's report (a memory-less agent uses no older one)
+                        robot.neighbours[j] = (x, y)
                 heard.append(robot)
             if not wall:  # virtual clock: this is all that arrived in time; decide now
                 send_commands(up, heard, scenario, trial, tick)
