@@ -3,8 +3,10 @@
     python launch.py study                 the simulated study (experiments/study/*.toml), 100 trials
     python launch.py study --quick         smoke run: 5 trials, into results/quick-study/
     python launch.py study --wall          the real-network section (wall clock over Zenoh, ~6 min)
+    python launch.py study --scheduler tcp://HOST:8786    the sweeps on a Dask cluster (docs/cluster.md)
 
-Exit status: 0 done, 2 bad input, 130 interrupted (rerun the same command to resume).
+Exit status: 0 done, 1 the cluster failed, 2 bad input (the cluster is checked first), 130
+interrupted (rerun the same command to resume).
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ import os
 import sys
 from pathlib import Path
 
+from cli.cluster import add_scheduler_flag, probe_cluster
 from cli.parsing import OneLineParser
 from cli.reproduce import _positive_int
 from experiments.study.sets import QUICK_TRIALS, STUDY_SETS, load_study_sweeps
@@ -31,8 +34,9 @@ def parser() -> argparse.ArgumentParser:
                "configurations finish; rerun the same command to resume. --wall runs the real-network "
                "section (wall-clock missions over Zenoh, not deterministic) into OUT/study-wall/.",
     )
-    p.add_argument("--jobs", type=_positive_int, default=os.cpu_count() or 1,
+    p.add_argument("--jobs", type=_positive_int,
                    help="worker processes (spawn), each with cores/JOBS numba threads (default: the cores)")
+    add_scheduler_flag(p)
     p.add_argument("--trials", type=_positive_int,
                    help="trials per configuration, overriding the sweep files (default: theirs, 100)")
     p.add_argument("--quick", action="store_true",
@@ -57,6 +61,12 @@ def main(argv: list[str] | None = None) -> int:
     figures = args.figures or (out / "figures" if args.quick else Path("figures"))
     report = args.report or (out / "STUDY.md" if args.quick else Path("STUDY.md"))
     command = " ".join(["python launch.py study", *argv])
+    if args.scheduler is not None and args.jobs is not None:
+        sys.stderr.write("launch.py study: error: --jobs and --scheduler cannot be combined: with --scheduler "
+                         "the cluster's workers compute (start more with `dask worker`)\n")
+        return 2
+    jobs = args.jobs or os.cpu_count() or 1
+    from experiments.pools import PoolError
     from experiments.study import run_study, run_wall_section
 
     try:
@@ -70,14 +80,21 @@ def main(argv: list[str] | None = None) -> int:
         except SweepError as exc:
             sys.stderr.write(f"launch.py study: error: {exc}\n")
             return 2
-        stats, drawn = run_study(sweeps, out, jobs=args.jobs, figures=figures, report=report, command=command,
+        if args.scheduler is not None:
+            probe_cluster(args.scheduler, "launch.py study")  # exits 2 with one line if unusable
+        stats, drawn = run_study(sweeps, out, jobs=jobs, figures=figures, report=report, command=command,
                                  crosscheck=not args.no_crosscheck, progress=not args.no_progress,
-                                 verbose=args.verbose)
+                                 verbose=args.verbose, scheduler=args.scheduler)
+    except PoolError as exc:
+        sys.stderr.write(f"launch.py study: error: {exc}; finished configurations are saved in {out}: run "
+                         "the same command again to resume\n")
+        return 1
     except KeyboardInterrupt:
         sys.stderr.write(f"\ninterrupted: finished work is saved in {out}; run the same command again to "
                          "resume\n")
         return 130
     print(f"computed {stats.computed} configurations ({stats.reused} reused across sets, {stats.already_done} "
           f"already done) of {stats.planned} in {stats.wall_seconds:.1f} s wall, {stats.compute_seconds:.1f} s "
-          f"in workers, --jobs {args.jobs}; report {report} and {len(drawn)} figures in {figures}", flush=True)
+          f"in workers, {f'on {args.scheduler}' if args.scheduler else f'--jobs {jobs}'}; report {report} and "
+          f"{len(drawn)} figures in {figures}", flush=True)
     return 0

@@ -39,13 +39,16 @@ def write_report(out: Path, figures: Path, report: Path, command: str) -> dict[s
 
 def run_study(sweeps: list[Sweep], out: Path, *, jobs: int, figures: Path, report: Path, command: str,
               crosscheck: bool = True, progress: bool = True, verbose: bool = False,
-              log: TextIO | None = None) -> tuple[RunStats, dict[str, Path]]:
-    """Compute what ``out`` lacks (sweeps, then the cross-check), then figures and STUDY.md."""
+              log: TextIO | None = None, scheduler: str | None = None) -> tuple[RunStats, dict[str, Path]]:
+    """Compute what ``out`` lacks (sweeps, then the cross-check), then figures and STUDY.md.
+    ``scheduler``: the sweeps on that Dask cluster instead of ``jobs`` local processes
+    (experiments.runner.run_sweeps; the cross-check runs here)."""
     log = sys.stdout if log is None else log
     start = time.perf_counter()
     load_before = os.getloadavg()[0]
     preload = _preload()
-    stats = run_sweeps(sweeps, out, jobs, progress=progress, verbose=verbose, log=log, desc="study")
+    stats = run_sweeps(sweeps, out, jobs, progress=progress, verbose=verbose, log=log, desc="study",
+                       scheduler=scheduler)
     cross_start = time.perf_counter()
     if crosscheck:
         run_crosscheck(out, log=lambda line: print(line, file=log, flush=True))
@@ -55,6 +58,7 @@ def run_study(sweeps: list[Sweep], out: Path, *, jobs: int, figures: Path, repor
     total = time.perf_counter() - start
     record = {"finished": time.strftime("%Y-%m-%d %H:%M %Z"), "computed": stats.computed,
               "already_done": stats.already_done, "planned": stats.planned, "jobs": jobs,
+              **({"scheduler": scheduler} if scheduler else {}),
               "sweep_wall_s": stats.wall_seconds, "worker_s": stats.compute_seconds, "crosscheck_s": cross_s,
               "total_s": total, "load_before": load_before, "load_after": os.getloadavg()[0]}
     path = Path(out) / COMPUTE_FILE

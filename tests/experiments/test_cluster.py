@@ -183,3 +183,35 @@ def test_an_unreachable_scheduler_is_one_line_before_anything_runs(tmp_path):
     assert done.returncode == 2 and len(lines) == 1, done.stderr
     assert f"cannot reach the Dask scheduler at tcp://127.0.0.1:{port}" in lines[0]
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.slow
+def test_the_study_runs_its_sweeps_on_a_cluster_with_the_local_numbers(tmp_path):
+    def study(*args):
+        return subprocess.run([sys.executable, str(ROOT / "launch.py"), "study", "--trials", "1",
+                               "--no-crosscheck", "--no-progress", *args], capture_output=True, text=True,
+                              timeout=400, cwd=ROOT)
+
+    local = tmp_path / "local"
+    done = study("--out", str(local), "--figures", str(local / "figures"), "--report", str(local / "S.md"))
+    assert done.returncode == 0, done.stderr
+    with dask_lab(tmp_path) as lab:
+        out = tmp_path / "cluster"
+        done = study("--out", str(out), "--figures", str(out / "figures"), "--report", str(out / "S.md"),
+                     "--scheduler", lab.address)
+        assert done.returncode == 0, done.stderr
+        assert f"on {lab.address}" in done.stdout
+    sets = sorted(p.name for p in local.iterdir() if (p / "trials.csv").exists())
+    assert sets and sets == sorted(p.name for p in out.iterdir() if (p / "trials.csv").exists())
+    for name in sets:
+        assert rows_of(out, name) == rows_of(local, name), name
+
+
+def test_study_takes_the_scheduler_flag_with_one_line_errors(tmp_path):
+    for args, fragment in ((["--scheduler", "localhost"], "argument --scheduler: must be tcp://HOST:PORT"),
+                           (["--scheduler", "tcp://127.0.0.1:8786", "--jobs", "2"],
+                            "--jobs and --scheduler cannot be combined")):
+        done = subprocess.run([sys.executable, str(ROOT / "launch.py"), "study", "--out", str(tmp_path / "o"),
+                               *args], capture_output=True, text=True, timeout=120, cwd=ROOT)
+        lines = done.stderr.strip().splitlines()
+        assert done.returncode == 2 and len(lines) == 1 and fragment in lines[0], done.stderr
