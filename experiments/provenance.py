@@ -21,8 +21,9 @@ ROOT = Path(__file__).resolve().parents[1]
 # The modules whose code decides a configuration's numbers. Their hash is stored with the
 # results: after any change to them a resume recomputes instead of mixing old and new numbers.
 ENGINE_MODULES = ("world.config", "world.engine", "world.seeding", "world.targets", "world.network",
-                  "world.search", "swarm.control", "swarm.dynamics", "metrics.observation",
-                  "metrics.coverage", "metrics.coverage_kernel")
+                  "world.inflight", "world.search", "swarm.control", "swarm.dynamics", "swarm.memory",
+                  "metrics.observation", "metrics.coverage", "metrics.coverage_kernel",
+                  "metrics.coverage_cells", "metrics.cells")
 
 # Distribution name -> the key it is recorded under.
 LIBRARIES = {"numpy": "numpy", "numba": "numba", "eclipse-zenoh": "zenoh", "msgspec": "msgspec",
