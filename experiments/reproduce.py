@@ -51,13 +51,14 @@ def load_sweeps(files: list[Path], trials: int | None = None) -> list[Sweep]:
 
 def reproduce(sweeps: list[Sweep], out: Path, *, jobs: int, figures: Path | None, report: Path | None,
               progress: bool = True, verbose: bool = False, log: TextIO | None = None,
-              smoke: bool = False) -> tuple[RunStats, list[Path]]:
+              smoke: bool = False, scheduler: str | None = None) -> tuple[RunStats, list[Path]]:
     """Compute what ``out`` lacks, then (unless ``report`` is None) draw the figures and write the
     report; returns the run's statistics and the figures written.
 
     Tuned sets (``[tune]``) run after the others: their fields are chosen from the results of
     their source set (experiments.tuning), which must be in ``out`` by then. ``smoke`` marks
-    the report as a smoke run (no verdict count).
+    the report as a smoke run (no verdict count). ``scheduler``: run on that Dask cluster
+    instead of ``jobs`` local processes (experiments.runner.run_sweeps).
     """
     if report is not None:
         # matplotlib takes ~0.6 s to import: do it while the workers compute.
@@ -66,10 +67,12 @@ def reproduce(sweeps: list[Sweep], out: Path, *, jobs: int, figures: Path | None
         preload.start()
     plain = [s for s in sweeps if s.tune is None]
     tuned = [s for s in sweeps if s.tune is not None]
-    stats = run_sweeps(plain, out, jobs, progress=progress, verbose=verbose, log=log) if plain else RunStats()
+    stats = (run_sweeps(plain, out, jobs, progress=progress, verbose=verbose, log=log, scheduler=scheduler)
+             if plain else RunStats())
     if tuned:
         resolved = resolve_tuned(tuned, out)
-        more = run_sweeps(resolved, out, jobs, progress=progress, verbose=verbose, log=log)
+        more = run_sweeps(resolved, out, jobs, progress=progress, verbose=verbose, log=log,
+                          scheduler=scheduler)
         stats = combine(stats, more)
         sweeps = [s for s in sweeps if s.tune is None] + resolved
     if report is None:

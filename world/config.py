@@ -29,6 +29,12 @@ MAX_ENTITIES = 100_000
 # Positions of a 1e9 m arena still resolve 1e-7 m in float64 and its area is finite; beyond,
 # motion of a few m/s is lost in rounding and the coverage ratio turns into inf/inf.
 MAX_ARENA = 1e9
+# A swarm density is given in robots per 100 x 100 m, the paper's arena: its largest swarm
+# (Fig. 5, n = m = 12) is 12. `density` is an input only: it fixes arena_size for the robot
+# count (arena_for_density), and the Scenario keeps the arena, so the engines and the wire
+# schema know nothing of it.
+DENSITY_AREA_SIDE = 100.0
+PAPER_DENSITY = 12.0
 
 
 class ConfigError(ValueError):
@@ -116,6 +122,11 @@ class Scenario(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     # the paper's exchange); `extrapolate` advances a remembered position by velocity x age.
     memory: int = 0
     extrapolate: bool = False
+
+    @property
+    def robot_density(self) -> float:
+        """Robots per 100 x 100 m (the unit of ``density``; 6 in the paper's default arena)."""
+        return self.robots * (DENSITY_AREA_SIDE / self.arena_size) ** 2
 
     @property
     def steps(self) -> int:
@@ -251,6 +262,25 @@ def validate(s: Scenario) -> Scenario:
 
 
 COVERAGE_SCRATCH = "the coverage scratch"
+COVERAGE_ARCS = "the coverage arc rows"
+
+
+def coverage_memory(s: Scenario) -> tuple[str, int]:
+    """(what, bytes) of one exact coverage computation of ``s`` (metrics.coverage).
+
+    Below metrics.coverage.CELL_MIN_N robots: the all-pairs scratch (COVERAGE_SCRATCH,
+    work_rows: ~96 n^2 bytes), reserved whole but touched only as far as discs overlap. From
+    there on the cell-list path allocates what it writes (COVERAGE_ARCS): two rows of 48 bytes
+    per overlapping pair of discs and eight per disc, with each disc overlapping, at uniform
+    positions, (n - 1) pi (2 sr)^2 / arena^2 others (all of them in a crowded arena).
+    """
+    from metrics.coverage import CELL_MIN_N, work_rows  # the kernel's own sizes
+
+    n = s.robots
+    if n < CELL_MIN_N:
+        return COVERAGE_SCRATCH, work_rows.py_func(n) * 6 * 8
+    overlaps = (n - 1) * min(1.0, math.pi * (2.0 * s.sensing_radius) ** 2 / s.arena_size ** 2)
+    return COVERAGE_ARCS, int((n * (2.0 * overlaps + 8.0) + 2.0 * n) * 48 + 96 * n)
 
 
 def memory_need(s: Scenario, engine: str, *, trials_at_once: int = 1, threads: int = 1,
@@ -259,16 +289,14 @@ def memory_need(s: Scenario, engine: str, *, trials_at_once: int = 1, threads: i
 
     ``engine`` "ideal": ``trials_at_once`` trials share one compiled batch (their per-step
     series and search tables are allocated together) and ``threads`` of them run at once, each
-    with its n x n link tables and a coverage scratch (metrics.coverage.work_rows: ~96 n^2
-    bytes). "networked": the broker's n x n tables (link state, delivery, delays, what each
-    robot knows and when) and one coverage scratch. ``recorded_states``: trajectory states kept
-    (steps + 1 per recorded trial). The scratch (COVERAGE_SCRATCH) is reserved whole but its
+    with its n x n link tables and a coverage computation (coverage_memory). "networked": the
+    broker's n x n tables (link state, delivery, delays, what each robot knows and when) and
+    one coverage computation. ``recorded_states``: trajectory states kept (steps + 1 per
+    recorded trial). The all-pairs coverage scratch (COVERAGE_SCRATCH) is reserved whole but its
     pages are touched only as far as sensing discs overlap; everything else is written through.
     """
-    from metrics.coverage import work_rows  # the scratch size is the kernel's own formula
-
     n, m, steps = s.robots, s.targets, s.steps
-    scratch = work_rows.py_func(n) * 6 * 8
+    coverage, scratch = coverage_memory(s)
     if engine == "ideal":
         batch = max(1, min(trials_at_once, s.trials))
         running = min(batch, max(1, threads))
@@ -276,13 +304,13 @@ def memory_need(s: Scenario, engine: str, *, trials_at_once: int = 1, threads: i
             "the per-step observation and coverage series": 2 * 8 * batch * steps,
             "the search-heading tables": 8 * batch * n * s.search_legs,
             "the n x n link tables of each running trial": running * (2 * n * n + n * m),
-            COVERAGE_SCRATCH: running * scratch,
+            coverage: running * scratch,
         }
     else:
         parts = {
             "the per-step observation and coverage series": 2 * 8 * steps,
             "the broker's n x n tables": 19 * n * n + n * m,
-            COVERAGE_SCRATCH: scratch,
+            coverage: scratch,
         }
     parts["the recorded trajectories"] = recorded_states * (n + m) * 2 * 8
     return parts
@@ -305,13 +333,45 @@ def check_memory(s: Scenario, engine: str, available: int, total: int | None = N
            f"{(total or 0) / 2**30:,.1f} GiB of memory and swap: use fewer robots")
 
 
+def arena_for_density(robots: int, density: float) -> float:
+    """Side (m) of the square arena that holds ``robots`` at ``density`` robots per 100 x 100 m.
+
+    n = m = 1000 at the paper's density 12 gives 912.87 m: every robot and target has, on
+    average, the neighbourhood it has in the paper's 100 m arena with 12 of each.
+    """
+    _finite("density", density)
+    _check(density > 0, f"density must be > 0 (robots per 100 x 100 m; the paper's largest swarm is "
+                        f"{PAPER_DENSITY:g}), got {density}")
+    return DENSITY_AREA_SIDE * math.sqrt(robots / density)
+
+
 def scenario_from_dict(data: dict[str, Any]) -> Scenario:
-    """Build and validate a Scenario from a plain mapping (TOML/JSON); ConfigError on any problem."""
+    """Build and validate a Scenario from a plain mapping (TOML/JSON); ConfigError on any problem.
+
+    Besides the Scenario fields the mapping may give ``density`` (robots per 100 x 100 m)
+    instead of ``arena_size``: the arena is then sized for the robot count
+    (:func:`arena_for_density`).
+    """
+    data = dict(data)
+    density = data.pop("density", None)
+    _check(density is None or "arena_size" not in data,
+           "give density or arena_size, not both: density sizes the arena for the robot count")
     try:
         scenario = msgspec.convert(data, Scenario, strict=False)
     except msgspec.ValidationError as exc:
         raise ConfigError(f"invalid configuration: {exc}") from None
-    return validate(scenario)
+    if density is None:
+        return validate(scenario)
+    _check(isinstance(density, (int, float)) and not isinstance(density, bool),
+           f"density must be a number > 0 (robots per 100 x 100 m), got {density!r}")
+    _check(isinstance(scenario.robots, int) and scenario.robots >= 1,
+           f"robots must be an integer in [1, {MAX_ENTITIES}], got {scenario.robots}")
+    arena = arena_for_density(scenario.robots, float(density))
+    try:
+        return validate(msgspec.structs.replace(scenario, arena_size=arena))
+    except ConfigError as exc:
+        raise ConfigError(f"{exc} (arena_size {arena:.6g} m from density {density:g} robots per "
+                          f"100 x 100 m with {scenario.robots} robots)") from None
 
 
 def scenario_to_dict(s: Scenario) -> dict[str, Any]:
