@@ -27,7 +27,7 @@ def parser() -> argparse.ArgumentParser:
     """The flags of `launch.py study`."""
     p = OneLineParser(
         prog="launch.py study",
-        description="Run the network study (loss, bursts, latency x memory, radio; LDRT, APF, SN) on the "
+        description="Run the network study (loss, bursts, latency x memory, radio; LDRT, APF, SN, A-CMOMMT) on the "
                     "ideal engine, resumably, cross-check sampled points on the networked engine, then "
                     "draw the figures and write STUDY.md.",
         epilog=f"Sweep files: experiments/{STUDY_SETS.name}/study-*.toml. Results: OUT/<set>/ as "

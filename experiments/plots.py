@@ -19,6 +19,13 @@ from matplotlib.patches import Circle, Rectangle
 STRATEGY_COLOURS = {"ldrt": "tab:red", "apf": "tab:blue", "sn": "tab:green", "acmommt": "tab:purple",
                     "local": "tab:orange", "random": "tab:gray"}
 STRATEGY_LABELS = {"acmommt": "A-CMOMMT"}  # as its author writes it; the others upper-cased
+
+
+def strategy_label(strategy: str) -> str:
+    """A strategy's name in figures and tables: its code upper-cased unless named otherwise."""
+    return STRATEGY_LABELS.get(strategy, strategy.upper())
+
+
 _FALLBACK_COLOURS = ("tab:purple", "tab:orange", "tab:brown", "tab:pink", "tab:olive", "tab:cyan")
 DPI = 100
 
@@ -189,7 +196,7 @@ def plot_curves(
         if np.any(half < 0):
             raise ValueError(f"series[{strategy!r}] ci_half_width must be >= 0")
         colour = strategy_colour(strategy, index)
-        ax.plot(xs, mean, color=colour, marker="o", ms=3, lw=1.5, label=STRATEGY_LABELS.get(strategy, strategy.upper()))
+        ax.plot(xs, mean, color=colour, marker="o", ms=3, lw=1.5, label=strategy_label(strategy))
         ax.fill_between(xs, mean - half, mean + half, color=colour, alpha=0.2, lw=0)
     for index, (strategy, points) in enumerate((paper or {}).items()):
         pts = np.asarray(points, dtype=float)

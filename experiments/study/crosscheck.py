@@ -31,6 +31,8 @@ POINTS: tuple[tuple[str, Scenario], ...] = (
     ("soft radio (w = 3 m), LDRT", _BASE.replace(network=NetworkModel(radio="soft"))),
     ("soft radio, memory 3, latency 0.25 s + jitter, APF",
      _BASE.replace(strategy="apf", memory=3, network=NetworkModel(radio="soft", latency=0.25, jitter=0.25))),
+    ("loss 0.3, memory 3, A-CMOMMT (observed targets on the wire)",
+     _BASE.replace(strategy="acmommt", memory=3, network=NetworkModel(loss=0.3))),
     ("measured-delay model (delay table, command loss 0.05), memory 1, LDRT",
      _BASE.replace(memory=1, network=NetworkModel(delay_table=(0.01, 0.05, 0.1, 0.3, 0.9), command_loss=0.05))),
 )

@@ -9,16 +9,11 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from experiments.plots import strategy_colour
+from experiments.plots import strategy_colour, strategy_label
 from experiments.study.results import BURSTS, Study, burst_point, point
 from experiments.study.sets import GAIN_LABELS, LATENCIES, LOSSES, MEMORIES, SIZES, memory_label
 
-NAMES = {"ldrt": "LDRT", "apf": "APF", "sn": "SN"}
-
-
-def name(strategy: str) -> str:
-    """A strategy's name in figures (a new one: its code in capitals)."""
-    return NAMES.get(strategy, strategy.upper())
+name = strategy_label  # a strategy's name in the study's figures and tables
 LINE_STYLES = {0: "-", 3: "--", 20: ":"}  # Bernoulli, bursts of 3, bursts of 20
 
 

@@ -6,9 +6,10 @@ import math
 
 import numpy as np
 
+from experiments.plots import strategy_label
 from experiments.report.rules import paired
 from experiments.study.results import BURSTS, Study, burst_point, point
-from experiments.study.sets import LATENCIES, LOSSES, MEMORIES, SIZES, memory_label
+from experiments.study.sets import GAINLESS_STRATEGIES, GAINS, LATENCIES, LOSSES, MEMORIES, SIZES, memory_label
 
 RULES = """\
 - **Significant**: a paired difference (same seed and trial numbers, so the same worlds) is
@@ -57,7 +58,7 @@ def loss_findings(study: Study) -> tuple[list[str], dict[int, str]]:
     for gains in ("default", "tuned"):
         for n in SIZES:
             parts = []
-            for strategy in study.strategies("study-loss", moving=True):
+            for strategy in study.strategies("study-loss", moving=True, gains=gains):
                 tolerance = "none"
                 for p in LOSSES:
                     d = study.difference(("study-loss", strategy, point(n, gains, network__loss=p)),
@@ -67,7 +68,7 @@ def loss_findings(study: Study) -> tuple[list[str], dict[int, str]]:
                     tolerance = f"{p:g}"
                 total = study.difference(("study-loss", strategy, point(n, gains, network__loss=1.0)),
                                          ("study-loss", strategy, point(n, gains, network__loss=0.0)))
-                parts.append(f"{strategy.upper()} tolerates loss up to p = {tolerance}, total loss costs "
+                parts.append(f"{strategy_label(strategy)} tolerates loss up to p = {tolerance}, total loss costs "
                              f"it {_d(*total)}")
             lead, last = None, "none"
             for p in LOSSES:
@@ -101,13 +102,14 @@ def burst_findings(study: Study) -> list[str]:
         measured = []
         for gains in ("default", "tuned"):
             for n in SIZES:
-                for strategy in study.strategies("study-burst", moving=True):
+                for strategy in study.strategies("study-burst", moving=True, gains=gains):
                     for p in ps:
                         at = {**point(n, gains), **burst_point(p, burst)}
                         d = study.difference(("study-burst", strategy, at),
                                              ("study-loss", strategy, point(n, gains, network__loss=p)))
                         if not math.isnan(d[0]):
-                            counts[significant(*d)].append(f"{strategy.upper()} n={n} {gains} p={p:g} ({d[0]:+.1f})")
+                            counts[significant(*d)].append(
+                                f"{strategy_label(strategy)} n={n} {gains} p={p:g} ({d[0]:+.1f})")
                             measured.append(study.measured_loss("study-burst", strategy, at) - p)
         total = sum(len(v) for v in counts.values())
         if not total:
@@ -135,7 +137,7 @@ def latency_findings(study: Study) -> tuple[list[str], dict[int, str]]:
     lines, recovered = [], {}
     for n, name, memories in _latency_sets(study):
         for gains in ("default", "tuned"):
-            for strategy in study.strategies(name, moving=True):
+            for strategy in study.strategies(name, moving=True, gains=gains):
                 deaf = study.observation("study-loss", strategy, point(n, gains, network__loss=1.0))
                 cliff = [L for L in LATENCIES if L > 0 and deaf is not None and np.array_equal(
                     study.observation(name, strategy, point(n, gains, network__latency=L, memory=0,
@@ -155,21 +157,22 @@ def latency_findings(study: Study) -> tuple[list[str], dict[int, str]]:
                 if strategy == "ldrt" and gains == "tuned":
                     recovered[n] = ", ".join(rescued) or "none"
                 lines.append(
-                    f"- n = m = {n}, {gains} gains, {strategy.upper()}: with memory 0, latencies "
+                    f"- n = m = {n}, {gains} gains, {strategy_label(strategy)}: with memory 0, latencies "
                     f"{', '.join(f'{L:g}' for L in cliff) or 'none'} s give exactly the observation of loss 1 "
                     f"(the cliff). Memory recovers the perfect network at latencies "
                     f"{', '.join(rescued) or 'none'} s (best memory against the perfect network: "
                     f"{'; '.join(best_text)}).")
         ex = {1: [], -1: [], 0: []}
         for gains in ("default", "tuned"):
-            for strategy in study.strategies(name, moving=True):
+            for strategy in study.strategies(name, moving=True, gains=gains):
                 for L in LATENCIES:
                     for memory in sorted({m for m, x in memories if x}):
                         d = study.difference(
                             (name, strategy, point(n, gains, network__latency=L, memory=memory, extrapolate=True)),
                             (name, strategy, point(n, gains, network__latency=L, memory=memory, extrapolate=False)))
                         if not math.isnan(d[0]):
-                            ex[significant(*d)].append(f"{strategy.upper()} {gains} L={L:g} K={memory} ({d[0]:+.1f})")
+                            ex[significant(*d)].append(
+                                f"{strategy_label(strategy)} {gains} L={L:g} K={memory} ({d[0]:+.1f})")
         total = sum(len(v) for v in ex.values())
         if total:
             lines.append(f"- n = m = {n}: extrapolation helps at {len(ex[1])}, hurts at {len(ex[-1])}, ties at "
@@ -195,13 +198,13 @@ def radio_findings(study: Study) -> list[str]:
     for gains in ("default", "tuned"):
         for n in SIZES:
             parts = []
-            for strategy in study.strategies("study-radio", moving=True):
+            for strategy in study.strategies("study-radio", moving=True, gains=gains):
                 disc = ("study-radio", strategy, radio_point(n, gains, "disc", 3.0, 0))
                 diffs = []
                 for radio, width, memory, label in RADIO_VARIANTS[1:]:
                     soft = ("study-radio", strategy, radio_point(n, gains, radio, width, memory))
                     diffs.append(f"{label}: {_d(*study.difference(soft, disc))}")
-                parts.append(f"{strategy.upper()} against the disc: {'; '.join(diffs)}")
+                parts.append(f"{strategy_label(strategy)} against the disc: {'; '.join(diffs)}")
             lines.append(f"- n = m = {n}, {gains} gains: {'. '.join(parts)}.")
     return lines
 
@@ -226,6 +229,22 @@ def density_findings(study: Study) -> list[str]:
     return lines
 
 
+def _gain_pairs(study: Study, set_name: str, strategy: str) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(default, tuned) per-trial observation of ``strategy`` at every other point of a set."""
+    s = study.sets.get(set_name)
+    if s is None:
+        return []
+    tuned = {k: v for k, v in zip(("alpha", "beta"), GAINS["tuned"], strict=True)}
+    pairs = []
+    for c in s.configs:
+        if c.strategy == strategy and c.observation.size and all(
+                c.point.get(k) == v for k, v in zip(("alpha", "beta"), GAINS["default"], strict=True)):
+            other = study.observation(set_name, strategy, {**c.point, **tuned})
+            if other is not None:
+                pairs.append((c.observation, other))
+    return pairs
+
+
 def check_findings(study: Study) -> list[str]:
     """APF at loss 1 against APF with beta = 0; SN against every network setting."""
     lines = []
@@ -238,6 +257,14 @@ def check_findings(study: Study) -> list[str]:
                 same = "equals" if np.array_equal(deaf, no_beta) else "differs from"
                 lines.append(f"- APF, n = m = {n}, alpha {alpha:g}: loss 1 {same} beta = 0 on a perfect "
                              "network, trial by trial.")
+    for strategy in GAINLESS_STRATEGIES:
+        for name in ("study-loss", "study-burst", "study-latency-n6", "study-latency-n12", "study-radio"):
+            pairs = _gain_pairs(study, name, strategy)
+            if pairs:
+                same = all(np.array_equal(a, b) for a, b in pairs)
+                lines.append(f"- {strategy_label(strategy)}, {name}: the default and tuned gains give "
+                             f"{'the same' if same else 'NOT the same'} observation, trial by trial, at all "
+                             f"{len(pairs)} points (it has no alpha, beta).")
     for n in SIZES:
         seen = [c.observation for name in ("study-loss", "study-radio") if name in study.sets
                 for c in study.sets[name].configs if c.strategy == "sn" and c.point.get("robots") == n]

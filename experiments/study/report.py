@@ -149,7 +149,11 @@ def render(study: Study, figures: dict[str, Path], report: Path, command: str, e
         "",
         "- **Missions**: the paper's arena (100 x 100 m), `sr` = 15 m, `cr` = 30 m, targets at 2 m/s, "
         "1000 s of 1 s ticks, robots deciding 0.5 s into each tick (docs/decisions.md); n = m = 6 and 12; "
-        "LDRT, APF and SN; 100 trials per point on the ideal engine (world/engine.py), seed 2009.",
+        "LDRT, APF, SN and A-CMOMMT (Parker's weights need the targets other robots report observing, "
+        "so its exchange carries more than coordinates: docs/decisions.md, \"A-CMOMMT\"); 100 trials "
+        "per point on the ideal engine (world/engine.py), seed 2009.",
+        "- **A-CMOMMT has no alpha, beta**: its rows under the two gain settings are the same runs "
+        "(checked trial by trial below), so the findings count it once, under the default gains.",
         f"- **Gains**: {GAIN_LABELS['default']}, and {GAIN_LABELS['tuned']}: on a perfect network LDRT "
         "is ahead of APF there and behind at the defaults, so whether its advantage survives a lossy "
         "network can only be asked there.",

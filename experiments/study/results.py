@@ -13,7 +13,7 @@ import numpy as np
 
 from experiments.report import ConfigResult, SetResults, load_set
 from experiments.report.rules import paired
-from experiments.study.sets import STATIC_STRATEGIES, gains_point, size_point
+from experiments.study.sets import GAINLESS_STRATEGIES, STATIC_STRATEGIES, gains_point, size_point
 from metrics.stats import mean_ci95
 
 CROSSCHECK_FILE = "crosscheck.json"
@@ -47,12 +47,14 @@ class Study:
         varied = {k for axis in s.axes for k in axis}
         return s.get(strategy, **{k: v for k, v in point.items() if k in varied})
 
-    def strategies(self, set_name: str, moving: bool = False) -> list[str]:
+    def strategies(self, set_name: str, moving: bool = False, gains: str | None = None) -> list[str]:
         """The strategies of a set, in the sweep file's order (the list is data there);
-        ``moving``: without those whose robots never move (the network cannot change them)."""
+        ``moving``: without those whose robots never move (the network cannot change them);
+        ``gains`` other than "default": without those the gains do not change (counted once)."""
         s = self.sets.get(set_name)
         found = list(dict.fromkeys(c.strategy for c in s.configs)) if s is not None else []
-        return [x for x in found if not (moving and x in STATIC_STRATEGIES)]
+        return [x for x in found if not (moving and x in STATIC_STRATEGIES)
+                and not (gains not in (None, "default") and x in GAINLESS_STRATEGIES)]
 
     def observation(self, set_name: str, strategy: str, point: dict[str, Any]) -> np.ndarray | None:
         """Per-trial observation (percent) of one configuration."""

@@ -12,7 +12,7 @@ import pytest
 
 from cli.study import main
 from experiments.report import ConfigResult, SetResults
-from experiments.study.findings import loss_findings, significant
+from experiments.study.findings import check_findings, loss_findings, significant
 from experiments.study.results import Study, load_study, point
 from experiments.study.sets import LOSSES, load_study_sweeps
 from experiments.study.wall import measured_model, run_wall
@@ -27,8 +27,10 @@ def test_the_study_sets_cover_the_grid_with_paired_seeds():
                            "study-radio", "study-checks"}
     assert {s.seed for s in sweeps.values()} == {2009} and {s.trials for s in sweeps.values()} == {100}
     loss = sweeps["study-loss"]
-    assert loss.strategies == ("ldrt", "apf", "sn") and loss.estimates
-    assert len(loss.configurations) == 2 * 2 * len(LOSSES) * 3
+    assert loss.strategies == ("ldrt", "apf", "sn", "acmommt") and loss.estimates
+    assert len(loss.configurations) == 2 * 2 * len(LOSSES) * 4
+    for name in ("study-burst", "study-latency-n6", "study-latency-n12", "study-radio"):
+        assert "acmommt" in sweeps[name].strategies  # the fourth strategy everywhere LDRT is
     assert sorted({c.scenario.network.loss for c in loss.configurations}) == list(LOSSES)
     n6 = sweeps["study-latency-n6"]
     assert {(c.scenario.memory, c.scenario.extrapolate) for c in n6.configurations} == {
@@ -41,9 +43,9 @@ def test_the_study_sets_cover_the_grid_with_paired_seeds():
         assert min(abs(mean - p) for p in LOSSES) < 1e-6 and round(1 / b.p_bad_to_good) in (3, 20)
 
 
-def _config(strategy, p, values):
-    return ConfigResult(id=f"{strategy}{p}", strategy=strategy,
-                        point={**point(6, "tuned"), "network.loss": p}, scenario={},
+def _config(strategy, p, values, gains="tuned"):
+    return ConfigResult(id=f"{strategy}{p}{gains}", strategy=strategy,
+                        point={**point(6, gains), "network.loss": p}, scenario={},
                         observation=np.asarray(values, dtype=float), coverage=np.zeros(len(values)),
                         seconds=0.0)
 
@@ -62,6 +64,22 @@ def test_the_survival_rule_on_hand_made_results():
     assert survives[6] == "0.2"
     assert significant(1.0, 0.5) == 1 and significant(-1.0, 0.5) == -1 and significant(0.2, 0.5) == 0
     assert significant(math.nan, 1.0) == 0
+
+
+def test_a_gainless_strategy_is_counted_once_and_its_two_gain_rows_are_checked():
+    same, other = np.full(100, 60.0), np.full(100, 61.0)
+    configs = [_config("acmommt", 0.0, same, "default"), _config("acmommt", 0.0, same, "tuned"),
+               _config("acmommt", 0.5, same, "default"), _config("acmommt", 0.5, other, "tuned"),
+               _config("ldrt", 0.0, same, "tuned")]
+    sets = {"study-loss": SetResults("study-loss", "t", [["robots", "targets"], ["alpha", "beta"],
+                                                         ["network.loss"]], len(configs), configs, Path("."))}
+    study = Study(out=Path("."), sets=sets, estimates={})
+    assert study.strategies("study-loss", gains="default") == ["acmommt", "ldrt"]
+    assert study.strategies("study-loss", gains="tuned") == ["ldrt"]
+    assert study.strategies("study-loss") == ["acmommt", "ldrt"]  # tables and figures show both rows
+    lines = [line for line in check_findings(study) if "A-CMOMMT" in line]
+    assert lines == ["- A-CMOMMT, study-loss: the default and tuned gains give NOT the same observation, "
+                     "trial by trial, at all 2 points (it has no alpha, beta)."]
 
 
 @pytest.mark.slow
