@@ -24,6 +24,10 @@ which figures to draw from the results::
     x = "robots"                        # an axis key
     file = "fig5_observation.png"
 
+    [[skip]]                            # grid points a strategy does not run (optional)
+    strategy = "sn"                     # the strategy (left out: every strategy)
+    robots = 2                          # and axis values, all of which must match
+
 Every strategy at every grid point runs on the same seed, so strategies are compared on the
 same initial worlds (common random numbers). Any problem is a :class:`SweepError` whose one
 line names the file, the line and the key.
@@ -111,6 +115,7 @@ class _SweepFile(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     axis: list[dict[str, Any]] = []
     plot: list[Plot] = []
     tune: Tune | None = None
+    skip: list[dict[str, Any]] = []
 
 
 @dataclasses.dataclass(frozen=True)
@@ -349,11 +354,15 @@ def parse_sweep(text: str, path: str | Path = "<sweep>", trials: int | None = No
 
     if spec.tune is not None:
         _check_tune(check, spec, set(base) | set(axis_keys))
+    skips = _check_skips(check, spec, axes)
 
     configurations: list[Configuration] = []
     for combo in itertools.product(*[range(len(next(iter(a.values())))) for a in axes]):
         point = {k: v[i] for axis, i in zip(axes, combo, strict=True) for k, v in axis.items()}
         for strategy in spec.strategies:
+            if any(all((strategy if k == "strategy" else point[k]) == v for k, v in skip.items())
+                   for skip in skips):
+                continue
             data: dict[str, Any] = {}
             for key, value in {**base, **point}.items():
                 _set_dotted(data, key, value)
@@ -373,6 +382,32 @@ def parse_sweep(text: str, path: str | Path = "<sweep>", trials: int | None = No
                  base=base, axes=tuple(axes), plots=tuple(spec.plot),
                  configurations=tuple(configurations), tune=spec.tune,
                  estimates=spec.estimates)
+
+
+def _check_skips(check: _Checker, spec: _SweepFile, axes: list[dict[str, list[Any]]]) -> list[dict[str, Any]]:
+    """The [[skip]] tables, flattened: keys 'strategy' (one of the sweep's) or axis keys, each
+    at a value it takes."""
+    values = {k: v for axis in axes for k, v in axis.items()}
+    skips = []
+    for index, table in enumerate(spec.skip):
+        skip = _flatten(table)
+        if not skip:
+            check.fail(("skip", index), f"[[skip]] {index + 1} is empty; give it strategy = NAME "
+                                        "and/or axis keys at one of their values")
+        for key, value in skip.items():
+            where = ("skip", index) + tuple(key.split("."))
+            if key == "strategy":
+                if value not in spec.strategies:
+                    check.fail(where, f"{describe(where)}: {value!r} is not one of this sweep's "
+                                      f"strategies ({', '.join(spec.strategies)})")
+            elif key not in values:
+                check.fail(where, f"unknown key '{key}' in [[skip]] {index + 1}; allowed: strategy, "
+                                  f"{', '.join(values) or '(no axis keys: add an [[axis]])'}")
+            elif value not in values[key]:
+                check.fail(where, f"{describe(where)}: {value!r} is not a value of the axis "
+                                  f"({', '.join(map(repr, values[key]))})")
+        skips.append(skip)
+    return skips
 
 
 def _check_tune(check: _Checker, spec: _SweepFile, fixed: set[str]) -> None:

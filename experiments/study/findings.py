@@ -9,7 +9,7 @@ import numpy as np
 from experiments.plots import strategy_label
 from experiments.report.rules import paired
 from experiments.study.results import BURSTS, Study, burst_point, point
-from experiments.study.sets import GAINLESS_STRATEGIES, GAINS, LATENCIES, LOSSES, MEMORIES, SIZES, memory_label
+from experiments.study.sets import LATENCIES, LOSSES, MEMORIES, SIZES, memory_label
 
 RULES = """\
 - **Significant**: a paired difference (same seed and trial numbers, so the same worlds) is
@@ -229,22 +229,6 @@ def density_findings(study: Study) -> list[str]:
     return lines
 
 
-def _gain_pairs(study: Study, set_name: str, strategy: str) -> list[tuple[np.ndarray, np.ndarray]]:
-    """(default, tuned) per-trial observation of ``strategy`` at every other point of a set."""
-    s = study.sets.get(set_name)
-    if s is None:
-        return []
-    tuned = {k: v for k, v in zip(("alpha", "beta"), GAINS["tuned"], strict=True)}
-    pairs = []
-    for c in s.configs:
-        if c.strategy == strategy and c.observation.size and all(
-                c.point.get(k) == v for k, v in zip(("alpha", "beta"), GAINS["default"], strict=True)):
-            other = study.observation(set_name, strategy, {**c.point, **tuned})
-            if other is not None:
-                pairs.append((c.observation, other))
-    return pairs
-
-
 def check_findings(study: Study) -> list[str]:
     """APF at loss 1 against APF with beta = 0; SN against every network setting."""
     lines = []
@@ -257,14 +241,6 @@ def check_findings(study: Study) -> list[str]:
                 same = "equals" if np.array_equal(deaf, no_beta) else "differs from"
                 lines.append(f"- APF, n = m = {n}, alpha {alpha:g}: loss 1 {same} beta = 0 on a perfect "
                              "network, trial by trial.")
-    for strategy in GAINLESS_STRATEGIES:
-        for name in ("study-loss", "study-burst", "study-latency-n6", "study-latency-n12", "study-radio"):
-            pairs = _gain_pairs(study, name, strategy)
-            if pairs:
-                same = all(np.array_equal(a, b) for a, b in pairs)
-                lines.append(f"- {strategy_label(strategy)}, {name}: the default and tuned gains give "
-                             f"{'the same' if same else 'NOT the same'} observation, trial by trial, at all "
-                             f"{len(pairs)} points (it has no alpha, beta).")
     for n in SIZES:
         seen = [c.observation for name in ("study-loss", "study-radio") if name in study.sets
                 for c in study.sets[name].configs if c.strategy == "sn" and c.point.get("robots") == n]

@@ -152,8 +152,8 @@ def render(study: Study, figures: dict[str, Path], report: Path, command: str, e
         "LDRT, APF, SN and A-CMOMMT (Parker's weights need the targets other robots report observing, "
         "so its exchange carries more than coordinates: docs/decisions.md, \"A-CMOMMT\"); 100 trials "
         "per point on the ideal engine (world/engine.py), seed 2009.",
-        "- **A-CMOMMT has no alpha, beta**: its rows under the two gain settings are the same runs "
-        "(checked trial by trial below), so the findings count it once, under the default gains.",
+        "- **A-CMOMMT has no alpha, beta**: it runs at the default gains only, and the tables and "
+        "figures show those runs under both settings; the findings count it once (default gains).",
         f"- **Gains**: {GAIN_LABELS['default']}, and {GAIN_LABELS['tuned']}: on a perfect network LDRT "
         "is ahead of APF there and behind at the defaults, so whether its advantage survives a lossy "
         "network can only be asked there.",

@@ -40,11 +40,14 @@ class Study:
 
     def config(self, set_name: str, strategy: str, point: dict[str, Any]) -> ConfigResult | None:
         """The configuration of ``strategy`` at the point (None if not run). Keys the set
-        does not vary (its [base], e.g. robots in study-latency-n6) are not compared."""
+        does not vary (its [base], e.g. robots in study-latency-n6) are not compared; a
+        strategy without gains is looked up at the default gains, the only ones it runs at."""
         s = self.sets.get(set_name)
         if s is None:
             return None
         varied = {k for axis in s.axes for k in axis}
+        if strategy in GAINLESS_STRATEGIES:  # run at the default gains only: the same runs
+            point = {**point, **gains_point("default")}
         return s.get(strategy, **{k: v for k, v in point.items() if k in varied})
 
     def strategies(self, set_name: str, moving: bool = False, gains: str | None = None) -> list[str]:

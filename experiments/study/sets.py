@@ -14,8 +14,8 @@ GAIN_LABELS = {"default": "default gains (alpha 0.2, beta 0.1)",
                "tuned": "gains where LDRT leads (alpha 0.15, beta 1)"}
 SIZES = (6, 12)
 STATIC_STRATEGIES = ("sn",)  # robots that never move: no network setting changes them
-# Strategies without alpha, beta: their rows under both gain settings are the same runs, so the
-# findings count them once, under the default gains (check_findings tests the equality).
+# Strategies without alpha, beta: the study sets run them at the default gains only ([[skip]]);
+# tables and figures show those runs under both settings, the findings count them once.
 GAINLESS_STRATEGIES = ("acmommt",)
 LOSSES = (0.0, 0.05, 0.1, 0.2, 0.3, 0.5, 0.7, 0.9, 1.0)
 LATENCIES = (0.0, 0.1, 0.25, 0.5, 1.0, 2.0, 5.0)

@@ -12,9 +12,9 @@ import pytest
 
 from cli.study import main
 from experiments.report import ConfigResult, SetResults
-from experiments.study.findings import check_findings, loss_findings, significant
+from experiments.study.findings import loss_findings, significant
 from experiments.study.results import Study, load_study, point
-from experiments.study.sets import LOSSES, load_study_sweeps
+from experiments.study.sets import GAINS, LOSSES, load_study_sweeps
 from experiments.study.wall import measured_model, run_wall
 from world.config import Scenario
 
@@ -28,7 +28,7 @@ def test_the_study_sets_cover_the_grid_with_paired_seeds():
     assert {s.seed for s in sweeps.values()} == {2009} and {s.trials for s in sweeps.values()} == {100}
     loss = sweeps["study-loss"]
     assert loss.strategies == ("ldrt", "apf", "sn", "acmommt") and loss.estimates
-    assert len(loss.configurations) == 2 * 2 * len(LOSSES) * 4
+    assert len(loss.configurations) == 2 * len(LOSSES) * (2 * 3 + 1)  # A-CMOMMT at one gain setting
     for name in ("study-burst", "study-latency-n6", "study-latency-n12", "study-radio"):
         assert "acmommt" in sweeps[name].strategies  # the fourth strategy everywhere LDRT is
     assert sorted({c.scenario.network.loss for c in loss.configurations}) == list(LOSSES)
@@ -66,20 +66,24 @@ def test_the_survival_rule_on_hand_made_results():
     assert significant(math.nan, 1.0) == 0
 
 
-def test_a_gainless_strategy_is_counted_once_and_its_two_gain_rows_are_checked():
-    same, other = np.full(100, 60.0), np.full(100, 61.0)
-    configs = [_config("acmommt", 0.0, same, "default"), _config("acmommt", 0.0, same, "tuned"),
-               _config("acmommt", 0.5, same, "default"), _config("acmommt", 0.5, other, "tuned"),
-               _config("ldrt", 0.0, same, "tuned")]
+def test_a_gainless_strategy_is_counted_once_and_shown_under_both_gains():
+    runs = np.full(100, 60.0)
+    configs = [_config("acmommt", 0.0, runs, "default"), _config("ldrt", 0.0, runs, "tuned")]
     sets = {"study-loss": SetResults("study-loss", "t", [["robots", "targets"], ["alpha", "beta"],
                                                          ["network.loss"]], len(configs), configs, Path("."))}
     study = Study(out=Path("."), sets=sets, estimates={})
     assert study.strategies("study-loss", gains="default") == ["acmommt", "ldrt"]
     assert study.strategies("study-loss", gains="tuned") == ["ldrt"]
-    assert study.strategies("study-loss") == ["acmommt", "ldrt"]  # tables and figures show both rows
-    lines = [line for line in check_findings(study) if "A-CMOMMT" in line]
-    assert lines == ["- A-CMOMMT, study-loss: the default and tuned gains give NOT the same observation, "
-                     "trial by trial, at all 2 points (it has no alpha, beta)."]
+    assert study.strategies("study-loss") == ["acmommt", "ldrt"]  # tables and figures show it
+    at_tuned = study.config("study-loss", "acmommt", point(6, "tuned", network__loss=0.0))
+    assert at_tuned is configs[0]  # the default-gains runs, the only ones it has
+    assert study.config("study-loss", "ldrt", point(6, "default", network__loss=0.0)) is None
+
+
+def test_the_study_runs_a_cmommt_at_one_gain_setting_only():
+    for sweep in load_study_sweeps():
+        gains = {(c.scenario.alpha, c.scenario.beta) for c in sweep.configurations if c.strategy == "acmommt"}
+        assert gains in (set(), {GAINS["default"]}), sweep.name
 
 
 @pytest.mark.slow

@@ -134,3 +134,28 @@ def test_density_with_arena_size_names_the_later_line():
     with pytest.raises(SweepError, match=r"demo.toml:19: arena_size in \[\[axis\]\] 2: give density or "
                                          r"arena_size, not both"):
         parse_sweep(text, "demo.toml")
+
+
+SKIP = '\n[[skip]]\nstrategy = "apf"\nrobots = 4\n'
+
+
+def test_skip_tables_leave_out_the_matching_strategy_at_the_matching_points():
+    sweep = parse_sweep(GOOD + SKIP, "demo.toml")
+    left_out = {(c.strategy, c.scenario.robots) for c in parse_sweep(GOOD, "demo.toml").configurations} - {
+        (c.strategy, c.scenario.robots) for c in sweep.configurations}
+    assert left_out == {("apf", 4)} and len(sweep.configurations) == 3 * 2 * 2 - 2  # both radii
+    every = parse_sweep(GOOD + "\n[[skip]]\nsensing_radius = 20.0\n", "demo.toml")
+    assert {c.scenario.sensing_radius for c in every.configurations} == {10.0}  # every strategy
+
+
+@pytest.mark.parametrize("old, new, text", [
+    ('strategy = "apf"', 'strategy = "sn"', "strategy in [[skip]] 1: 'sn' is not one of this sweep's strategies"),
+    ("robots = 4", "robots = 5", "robots in [[skip]] 1: 5 is not a value of the axis (2, 4, 6)"),
+    ("robots = 4", "duration = 20.0", "unknown key 'duration' in [[skip]] 1; allowed: strategy, robots"),
+    ('strategy = "apf"\nrobots = 4\n', "", "[[skip]] 1 is empty"),
+])
+def test_a_bad_skip_table_gets_one_line_naming_it(old, new, text):
+    with pytest.raises(SweepError) as info:
+        parse_sweep(GOOD + SKIP.replace(old, new), "bad.toml")
+    message = str(info.value)
+    assert "\n" not in message and message.startswith("bad.toml:") and text in message, message

@@ -184,3 +184,15 @@ def test_estimates_when_nothing_is_heard():
     e = run_ideal(MEMO.replace(network=NetworkModel(loss=1.0)), estimates=True).estimates
     assert np.all(e["known"] == 0) and np.all(e["in_range"] > 0)
     assert np.all(e["c_target"] == 1.0)  # eq. 7's fallback: no robot density
+
+
+@pytest.mark.parametrize("network", [NetworkModel(), NetworkModel(loss=0.3, latency=0.6)])
+def test_acmommt_does_not_read_the_apf_gains(network):
+    """The network study runs A-CMOMMT at one gain setting and shows it under both: true only
+    while alpha and beta change nothing of it (and they do change LDRT)."""
+    base = Scenario(robots=6, targets=6, trials=3, duration=120.0, seed=5, network=network, memory=2)
+    runs = {(strategy, beta): run_ideal(base.replace(strategy=strategy, alpha=alpha, beta=beta))
+            for strategy in ("acmommt", "ldrt") for alpha, beta in ((0.2, 0.1), (0.15, 1.0))}
+    assert np.array_equal(runs["acmommt", 0.1].observation_series, runs["acmommt", 1.0].observation_series)
+    assert np.array_equal(runs["acmommt", 0.1].coverage_series, runs["acmommt", 1.0].coverage_series)
+    assert not np.array_equal(runs["ldrt", 0.1].observation_series, runs["ldrt", 1.0].observation_series)
