@@ -298,6 +298,24 @@ def _first_below(study: Study, n: int, gains: str) -> str:
     return "none"
 
 
+def _acmommt_in_short(study: Study) -> list[str]:
+    """A-CMOMMT against LDRT (tuned gains) on a perfect network and under total loss, and
+    what total loss costs each: its weights read what neighbours report observing."""
+    parts = []
+    for n in SIZES:
+        at = {p: point(n, "tuned", network__loss=p) for p in (0.0, 1.0)}
+        if study.config("study-loss", "acmommt", at[0.0]) is None:
+            return []
+        lead = {p: study.difference(("study-loss", "acmommt", at[p]), ("study-loss", "ldrt", at[p])) for p in at}
+        cost = {x: study.difference(("study-loss", x, at[1.0]), ("study-loss", x, at[0.0]))
+                for x in ("acmommt", "ldrt")}
+        parts.append(f"n = m = {n}: A-CMOMMT - LDRT is {_d(*lead[0.0])} on a perfect network and "
+                     f"{_d(*lead[1.0])} at loss 1; total loss costs A-CMOMMT {_d(*cost['acmommt'])}, "
+                     f"LDRT {_d(*cost['ldrt'])}")
+    return ["- **A-CMOMMT** (weights from the targets neighbours report observing; LDRT at the gains "
+            "where it leads APF). " + "; ".join(parts) + "."]
+
+
 def in_short(study: Study) -> list[str]:
     """The study's headline, from the same rules (STUDY.md's first section, quoted by the README)."""
     _, survives = loss_findings(study)
@@ -332,6 +350,7 @@ def in_short(study: Study) -> list[str]:
             "observation at latencies " + " and ".join(f"{v}{'' if v == 'none' else ' s'} (n = m = {n})"
                                                        for n, v in sorted(recovered.items()))
             + "; at 1 s the best memory of the grid gains " + " and ".join(gains) + " over memory 0.")
+    lines += _acmommt_in_short(study)
     if protocol:
         lines.append("- **Real network.** The wall clock first breaks the protocol (>= 1 % late responses or "
                      "missing commands) at time scale " + "; ".join(f"{v} ({k})" for k, v in protocol.items())
