@@ -47,6 +47,7 @@ class WallClock:
             start = now
         await asyncio.sleep(max(0.0, start - now))
         self._tick_start = loop.time()
+        self._tick_end = self._tick_start + period
         self._decision_at = self._tick_start + s.network.decision_time / self.time_scale
         advance_links(self._bad, self._key, t, self._npar)
         record_state(self._hist_pos, self._hist_vel, t, self._pos, self._vel)
@@ -61,7 +62,7 @@ class WallClock:
         self._tick_commands = {}
         self._step = Step(wire.Requests, trial, t, set())
         self._send_sensing(trial, t)
-        end = self._tick_start + period
+        end = self._tick_end
         inbox = self._inbox
         while True:
             remaining = end - loop.time()
@@ -149,7 +150,10 @@ class WallClock:
                      late: bool) -> None:
         self._in_flight.pop(key, None)
         now = asyncio.get_running_loop().time()
-        over = self._step is not step or not self.running or not self._alive[receiver]
+        # Past the tick's end is over even before the tick loop has noticed: on a loaded machine
+        # this callback and the loop's timeout can fall due in the same turn of the event loop.
+        over = (self._step is not step or not self.running or not self._alive[receiver]
+                or now > self._tick_end)
         arrival = (now - self._tick_start) * self.time_scale  # simulated s after tick start
         if kind is wire.RequestDelivery:
             if over:  # the tick is over, or the receiver failed meanwhile: never delivered

@@ -12,6 +12,7 @@ import pytest
 
 from cli.study import main
 from experiments.report import ConfigResult, SetResults
+from experiments.study.crosscheck import POINTS
 from experiments.study.findings import loss_findings, significant
 from experiments.study.results import Study, load_study, point
 from experiments.study.sets import GAINS, LOSSES, load_study_sweeps
@@ -97,7 +98,7 @@ def test_study_writes_study_md_and_figures_from_nothing_and_resumes(tmp_path):
     for heading in ("## Setup", "## Findings", "## Figures", "## Tables", "## The real network beside the model",
                     "## Cross-check: networked virtual clock against the ideal engine", "## Compute"):
         assert heading in text
-    assert "7 of 7 points equal bit for bit" in text
+    assert f"{len(POINTS)} of {len(POINTS)} points equal bit for bit" in text
     figures = sorted(p.name for p in (out / "figures").glob("*.png"))
     assert figures == ["study_burst.png", "study_density.png", "study_latency_memory_n12.png",
                        "study_latency_memory_n6.png", "study_ldrt_minus_apf.png", "study_loss.png",
