@@ -125,7 +125,14 @@ def partners_within(queries, points, grid, r2, strict, after_self):
     inv = 1.0 / side
     q = queries.shape[0]
     offsets = np.zeros(q + 1, dtype=np.int64)
-    idx = np.empty(max(16, 8 * q), dtype=np.int64)
+    # As many slots as candidates: a bound known before the search, so the result never grows
+    # (an array reassigned inside the loop would slow every iteration of it).
+    candidates = 0
+    for k in range(q):
+        gx0, gx1, gy0, gy1 = _neighbourhood(queries[k, 0], queries[k, 1], x0, y0, inv, nx, ny)
+        for gy in range(gy0, gy1):
+            candidates += start[gy * nx + gx1] - start[gy * nx + gx0]
+    idx = np.empty(candidates, dtype=np.int64)
     used = 0
     for k in range(q):
         xk = queries[k, 0]
@@ -142,10 +149,6 @@ def partners_within(queries, points, grid, r2, strict, after_self):
                 dy = ys[p] - yk
                 d2 = dx * dx + dy * dy
                 if d2 < r2 or (not strict and d2 == r2):
-                    if used == idx.shape[0]:
-                        grown = np.empty(2 * used, dtype=np.int64)
-                        grown[:used] = idx[:used]
-                        idx = grown
                     idx[used] = j
                     used += 1
         _sort_segment(idx, lo, used)

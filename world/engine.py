@@ -29,6 +29,7 @@ from swarm.dynamics import apply_dynamics, dynamics_params
 from swarm.memory import NEVER, estimate, memory_params
 from world.config import Scenario
 from world.inflight import empty_history, empty_queue, hold_late, record_state, release_due
+from world.local_step import LOCAL_MIN_N, local_force, local_lists, observed_rows_needed
 from world.network import (
     COUNTER_NAMES,
     DISC,
@@ -211,34 +212,45 @@ def _tally(robot_pos, i, t, known, direct, mask, mem_sent, sensed, cp, sums) -> 
 @njit(cache=True)
 def simulate_trial(robot_pos, robot_vel, robot_heading, robot_turn, target_pos, target_vel,
                    search_table, key, steps, leg_steps, cp, dp, npar, table, mp,
-                   obs_out, cov_out, counters, sums, estimates, coverage, record, robot_track, target_track):
+                   obs_out, cov_out, counters, sums, estimates, coverage, record, robot_track, target_track,
+                   local):
     """Run one trial in place from its initial state; fill the per-state metric series (and,
-    with ``estimates``, the sums behind ESTIMATE_NAMES; without ``coverage``, coverage NaN)."""
+    with ``estimates``, the sums behind ESTIMATE_NAMES; without ``coverage``, coverage NaN).
+    With ``local`` (where local_step_applies) the step is world.local_step's."""
     n = robot_pos.shape[0]
     m = target_pos.shape[0]
     size = dp.arena_size
-    known = np.zeros((n, n), dtype=np.bool_)
-    arrival = np.zeros((n, n))
-    bad = np.zeros((n, n), dtype=np.bool_)
-    sensed = np.zeros((n, m), dtype=np.bool_)
-    force = np.zeros((n, 2))
-    last_pos = robot_pos.copy()
-    coverage_work = np.empty((work_rows(n), 6))  # scratch, allocated once per trial
-    search_heading = np.empty(n)  # this leg's search headings, after the wall rule
-    current_leg = -1
     horizon = mp.horizon
     # Memory 0 on the disc radio: a robot uses exactly this tick's responses, at the positions
     # they carry (swarm.memory.estimate on them gives known[i] and robot_pos; the networked
     # agent runs estimate itself and equals this bit for bit), so skip the bookkeeping.
     direct = horizon == 0 and npar.radio == DISC
-    mem_sent = np.full((n, n), NEVER, dtype=np.int64)
+    # ... and for a large swarm, lists of who hears whom and who senses what instead of tables
+    local = local and direct and not estimates  # local_step_applies decided it, from the same values
+    nn, mm = (0, 0) if local else (n, m)  # the all-pairs tables, empty on the local step
+    known = np.zeros((nn, nn), dtype=np.bool_)
+    arrival = np.zeros((nn, nn))
+    nb = n if npar.bursty or not local else 0  # link states: the bursty model's own table
+    bad = np.zeros((nb, nb), dtype=np.bool_)
+    sensed = np.zeros((nn, mm), dtype=np.bool_)
+    nbr = np.zeros((n if local else 0, 2))  # the local step's scratch rows
+    tgt = np.zeros((m if local else 0, 2))
+    valid = np.ones(max(n, m) if local else 0, dtype=np.bool_)
+    observed = np.zeros(0, dtype=np.bool_)
+    heard_at = heard = sensed_at = sensed_list = np.zeros(0, dtype=np.int64)
+    force = np.zeros((n, 2))
+    last_pos = robot_pos.copy()
+    coverage_work = np.empty((work_rows(n), 6))  # scratch, allocated once per trial
+    search_heading = np.empty(n)  # this leg's search headings, after the wall rule
+    current_leg = -1
+    mem_sent = np.full((nn, nn), NEVER, dtype=np.int64)
     hist_pos, hist_vel = empty_history(n, horizon)
     # A-CMOMMT reads what each report said it observed: the sensed rows of the tick it was sent.
     observes = cp.strategy == ACMOMMT and not direct
     hist_sensed = np.zeros((horizon + 1 if observes else 0, n, m), dtype=np.bool_)
-    est_observed = np.zeros((n, m), dtype=np.bool_)
+    est_observed = np.zeros((nn, mm), dtype=np.bool_)
     q_sent, q_delay = empty_queue(n if horizon > 0 else 0, horizon)
-    unused_delay = np.zeros((n, n))
+    unused_delay = np.zeros((nn, nn))
     est = np.zeros((n, 2))
     mask = np.zeros(n, dtype=np.bool_)
     if record:
@@ -250,10 +262,17 @@ def simulate_trial(robot_pos, robot_vel, robot_heading, robot_turn, target_pos, 
             record_state(hist_pos, hist_vel, t, robot_pos, robot_vel)
         if horizon > 0:
             release_due(q_sent, q_delay, t, mem_sent, unused_delay)
-        known_neighbours(robot_pos, bad, key, t, npar, table, known, arrival, counters)
+        if local:
+            heard_at, heard, sensed_at, sensed_list = local_lists(robot_pos, target_pos, bad, key, t, npar, table,
+                                                                  counters, cp.sensing_radius)
+            need = observed_rows_needed(heard_at, sensed_at, cp)
+            if need > observed.shape[0]:
+                observed = np.zeros(2 * need, dtype=np.bool_)
+        else:
+            known_neighbours(robot_pos, bad, key, t, npar, table, known, arrival, counters)
+            sensed_targets(robot_pos, target_pos, cp.sensing_radius, sensed)
         if not direct:
             _hear(known, arrival, t, mem_sent, q_sent, q_delay, horizon, npar)
-        sensed_targets(robot_pos, target_pos, cp.sensing_radius, sensed)
         if observes:
             hist_sensed[t % hist_sensed.shape[0]] = sensed
         leg = t // leg_steps
@@ -262,7 +281,10 @@ def simulate_trial(robot_pos, robot_vel, robot_heading, robot_turn, target_pos, 
             search_heading[:] = search_table[:, leg]
         for i in range(n):
             search_heading[i] = search_heading_at_wall(search_heading[i], robot_pos[i, 0], robot_pos[i, 1], cp)
-            if direct:  # what estimate() gives here: this tick's responses, all within cr
+            if local:  # the same call on the gathered rows
+                fx, fy = local_force(i, robot_pos, robot_vel, target_pos, heard_at, heard, sensed_at, sensed_list,
+                                     search_heading[i], cp, nbr, tgt, observed, valid)
+            elif direct:  # what estimate() gives here: this tick's responses, all within cr
                 # Neighbour rows are robot rows: their observed targets are their sensed rows.
                 fx, fy = control_force(robot_pos[i], robot_vel[i], robot_pos, known[i], sensed,
                                        target_pos, sensed[i], search_heading[i], cp)
@@ -296,25 +318,43 @@ def simulate_trial(robot_pos, robot_vel, robot_heading, robot_turn, target_pos, 
 @njit(cache=True, parallel=True)
 def _simulate_batch(robot_pos, robot_vel, robot_heading, robot_turn, target_pos, target_vel,
                     search_table, keys, steps, leg_steps, cp, dp, npar, table, mp,
-                    obs_out, cov_out, counters, sums, estimates, coverage, record, robot_track, target_track):
+                    obs_out, cov_out, counters, sums, estimates, coverage, record, robot_track, target_track,
+                    local):
     for k in prange(robot_pos.shape[0]):
         simulate_trial(robot_pos[k], robot_vel[k], robot_heading[k], robot_turn[k],
                        target_pos[k], target_vel[k], search_table[k], keys[k], steps, leg_steps,
                        cp, dp, npar, table, mp, obs_out[k], cov_out[k], counters[k], sums[k], estimates,
-                       coverage, record, robot_track[k], target_track[k])
+                       coverage, record, robot_track[k], target_track[k], local)
 
 
 def run_ideal(s: Scenario, record: bool = False, first_trial: int = 0,
-              estimates: bool = False, coverage: bool = True) -> IdealResult:
+              estimates: bool = False, coverage: bool = True, cells: bool | None = None) -> IdealResult:
     """Run ``s.trials`` trials (numbered from ``first_trial``) of the synchronous model.
 
     Trial k's result depends only on (seed, k, configuration): running trials 0-99 at once
     or one by one gives the same numbers. ``record`` keeps every state for pictures and for
     comparison with the networked engine; ``estimates`` measures ESTIMATE_NAMES; without
-    ``coverage`` eq. 2 is not computed (coverage NaN; nothing else changes).
+    ``coverage`` eq. 2 is not computed (coverage NaN; nothing else changes). ``cells``: the
+    local step (world.local_step) from LOCAL_MIN_N robots on (None), whatever n (True), never
+    (False); the numbers are the same bit for bit, only the time differs. It applies to memory 0
+    on the disc radio without ``estimates``; other runs are all pairs whatever ``cells`` says.
     """
     worlds = [initial_world(s, first_trial + k) for k in range(s.trials)]
-    T, n, m, steps = s.trials, s.robots, s.targets, s.steps
+    return run_worlds(s, worlds, record, estimates, coverage, cells)
+
+
+def local_step_applies(s: Scenario, estimates: bool = False, cells: bool | None = None) -> bool:
+    """Whether run_ideal(s, estimates=..., cells=...) takes world.local_step's step: memory 0 on
+    the disc radio, no ``estimates``, and ``cells`` True, or None with at least LOCAL_MIN_N robots."""
+    direct = memory_params(s).horizon == 0 and network_params(s).radio == DISC
+    return direct and not estimates and (cells if cells is not None else s.robots >= LOCAL_MIN_N)
+
+
+def run_worlds(s: Scenario, worlds: list[World], record: bool = False, estimates: bool = False,
+               coverage: bool = True, cells: bool | None = None) -> IdealResult:
+    """run_ideal from the given initial states (one per trial, ``s.robots`` robots and
+    ``s.targets`` targets each), e.g. a layout built by hand."""
+    T, n, m, steps = len(worlds), s.robots, s.targets, s.steps
     robot_pos = np.stack([w.robot_pos for w in worlds])
     robot_vel = np.stack([w.robot_vel for w in worlds])
     robot_heading = np.stack([w.robot_heading for w in worlds])
@@ -333,7 +373,8 @@ def run_ideal(s: Scenario, record: bool = False, first_trial: int = 0,
     _simulate_batch(robot_pos, robot_vel, robot_heading, robot_turn, target_pos, target_vel,
                     search_table, keys, steps, s.search_leg_steps, control_params(s),
                     dynamics_params(s), network_params(s), delay_table(s), memory_params(s), obs, cov, counters,
-                    sums, estimates, coverage, record, robot_track, target_track)
+                    sums, estimates, coverage, record, robot_track, target_track,
+                    local_step_applies(s, estimates, cells))
     return IdealResult(
         scenario=s,
         observation=100.0 * obs.mean(axis=1),

@@ -36,7 +36,8 @@ def heard_lists(pos, grid, bad, key, tick, p, table, counters):
     known_neighbours(...)[i] says on the disc radio; counters incremented alike.
 
     pos: float[n, 2]; grid: metrics.cells.build_grid(pos, reach >= cr); bad: link states after
-    advance_links (bool[n, n], read only on a bursty model); table: world.network.delay_table.
+    advance_links (bool[n, n], read only on a bursty model: any shape, e.g. [0, 0], otherwise);
+    table: world.network.delay_table.
     """
     n = pos.shape[0]
     offsets, near = partners_within(pos, pos, grid, p.comm_radius * p.comm_radius, False, False)
@@ -54,7 +55,7 @@ def heard_lists(pos, grid, bad, key, tick, p, table, counters):
                 heard[used] = j
                 used += 1
                 continue
-            delivered, delay_request = link_fate(pos, bad[i, j], key, tick, i, j, REQUEST, p)
+            delivered, delay_request = link_fate(pos, p.bursty and bad[i, j], key, tick, i, j, REQUEST, p)
             if not delivered:
                 counters[LOST_REQUESTS] += 1
                 continue
@@ -63,7 +64,7 @@ def heard_lists(pos, grid, bad, key, tick, p, table, counters):
             if delay_request > p.decision_time:
                 counters[LATE_REQUESTS] += 1
             counters[SENT_RESPONSES] += 1
-            delivered, delay_response = link_fate(pos, bad[j, i], key, tick, j, i, RESPONSE, p)
+            delivered, delay_response = link_fate(pos, p.bursty and bad[j, i], key, tick, j, i, RESPONSE, p)
             if not delivered:
                 counters[LOST_RESPONSES] += 1
                 continue
