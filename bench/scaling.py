@@ -19,6 +19,11 @@ with the targets as marks (PNG; BENCHMARKS.md, "Scaling")::
     python -m bench.scaling --ideal 6 100 1000 --networked 6 100 --out /tmp/scaling.png
     python -m bench.scaling --networked                          # ideal engine only
     python -m bench.scaling --ideal --keep                       # networked again, ideal kept
+    python -m bench.scaling --ideal --networked --crossover 24 32 48 64 96 128 --out /tmp/crossover.png
+
+``--crossover`` times the ideal engine's two steps against each other (CPU per robot-step of
+the all-pairs step and of world.local_step's, both forced with run_ideal(cells=...)): where
+they cross is world.local_step.LOCAL_MIN_N.
 """
 
 from __future__ import annotations
@@ -77,6 +82,25 @@ def time_ideal_point(n: int, density: float, seconds: float, repeat: int) -> dic
     # waited for cores that other work held.
     return {"n": n, "arena_m": s.arena_size, "trials": trials, "steps": s.steps, "wall_s": best,
             "cpu_s": best_cpu, "robot_steps_per_s": n * trials * s.steps / best}
+
+
+def time_crossover_point(n: int, density: float, repeat: int) -> dict:
+    """CPU nanoseconds per robot-step of the ideal engine's all-pairs and local steps at n = m
+    (CPU time: what each step costs, whatever else the machine runs)."""
+    from world.engine import run_ideal
+
+    trials, steps = 2, min(5000, max(50, 200_000 // n))
+    s = at_density(n, density, trials=trials, duration=float(steps))
+    run_ideal(s.replace(duration=2.0), cells=True)  # compile or load both before timing
+    point = {"n": n, "trials": trials, "steps": s.steps}
+    for name, cells in (("all_pairs_ns", False), ("local_ns", True)):
+        best = math.inf
+        for _ in range(repeat):
+            cpu = time.process_time()
+            run_ideal(s, cells=cells)
+            best = min(best, time.process_time() - cpu)
+        point[name] = best / (n * trials * s.steps) * 1e9
+    return point
 
 
 def time_networked_point(n: int, density: float, ticks: int, max_processes: int) -> dict:
@@ -143,6 +167,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--networked", type=_ints, nargs="*", default=list(NETWORKED_N), metavar="N",
                    help=f"robot counts for the networked engine (default "
                         f"{' '.join(map(str, NETWORKED_N))}; none: skip)")
+    p.add_argument("--crossover", type=_ints, nargs="*", default=[], metavar="N",
+                   help="robot counts at which to time the ideal engine's all-pairs step against its local "
+                        "step (default none)")
     p.add_argument("--density", type=float, default=PAPER_DENSITY,
                    help="robots per 100 x 100 m (default 12, the paper's largest swarm)")
     p.add_argument("--seconds", type=float, default=2.0, help="ideal: about this long per run (default 2)")
@@ -180,6 +207,17 @@ def main(argv: list[str] | None = None) -> int:
         print(f"| {n:,} | {point['arena_m']:.1f} | {point['trials']} x {point['steps']} | "
               f"{point['wall_s']:.3f} s | {point['cpu_s']:.3f} s | {point['robot_steps_per_s'] / 1e6:.2f} M | "
               f"{load:.2f} |", flush=True)
+    crossover = []
+    if args.crossover:
+        print(f"\n| n = m | trials x steps | all-pairs step (CPU ns per robot-step, best of {args.repeat}) "
+              "| local step | local / all pairs | load average before |")
+        print("| --- | --- | --- | --- | --- | --- |")
+    for n in args.crossover:
+        load = os.getloadavg()[0]
+        point = {**time_crossover_point(n, args.density, args.repeat), "load": load}
+        crossover.append(point)
+        print(f"| {n:,} | {point['trials']} x {point['steps']} | {point['all_pairs_ns']:.0f} | "
+              f"{point['local_ns']:.0f} | {point['local_ns'] / point['all_pairs_ns']:.2f} | {load:.2f} |", flush=True)
     if args.networked:
         print("\n| n = m | arena (m) | robots/process | agent processes | ticks | start-up (s) | ticks/s | "
               "broker peak memory (MiB) | load average before |")
@@ -206,7 +244,7 @@ def main(argv: list[str] | None = None) -> int:
             f"{max([q['load'] for q in ideal + networked] + [load]):.1f}")
     path = draw(ideal, networked, args.out, note)
     data = {"header": header, "when": when, "density": args.density, "ideal": ideal,
-            "networked": networked, "load_at_end": load}
+            "networked": networked, "crossover": crossover, "load_at_end": load}
     json_path = path.with_suffix(".json")
     json_path.write_text(json.dumps(data, indent=1, default=lambda v: None if v != v else v) + "\n")
     print(f"figure {path}, data {json_path}")

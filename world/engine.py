@@ -236,7 +236,7 @@ def simulate_trial(robot_pos, robot_vel, robot_heading, robot_turn, target_pos, 
     nbr = np.zeros((n if local else 0, 2))  # the local step's scratch rows
     tgt = np.zeros((m if local else 0, 2))
     valid = np.ones(max(n, m) if local else 0, dtype=np.bool_)
-    observed = np.zeros(0, dtype=np.bool_)
+    observed = np.zeros((0, 0), dtype=np.bool_)
     heard_at = heard = sensed_at = sensed_list = np.zeros(0, dtype=np.int64)
     force = np.zeros((n, 2))
     last_pos = robot_pos.copy()
@@ -265,9 +265,9 @@ def simulate_trial(robot_pos, robot_vel, robot_heading, robot_turn, target_pos, 
         if local:
             heard_at, heard, sensed_at, sensed_list = local_lists(robot_pos, target_pos, bad, key, t, npar, table,
                                                                   counters, cp.sensing_radius)
-            need = observed_rows_needed(heard_at, sensed_at, cp)
-            if need > observed.shape[0]:
-                observed = np.zeros(2 * need, dtype=np.bool_)
+            most_heard, most_sensed = observed_rows_needed(heard_at, sensed_at, cp)
+            if most_heard > observed.shape[0] or most_sensed > observed.shape[1]:
+                observed = np.zeros((2 * most_heard, 2 * most_sensed), dtype=np.bool_)
         else:
             known_neighbours(robot_pos, bad, key, t, npar, table, known, arrival, counters)
             sensed_targets(robot_pos, target_pos, cp.sensing_radius, sensed)

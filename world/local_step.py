@@ -32,9 +32,10 @@ from world.neighbour_lists import heard_lists
 # arithmetic in the same order: tests/world/test_local_step.py compares both steps bit for bit).
 _control_force_inlined = njit(inline="always")(control_force.py_func)
 
-# From this many robots on the engine takes the local step where it applies (run_ideal(cells=None)).
-# python -m bench.scaling --crossover measures both steps at the paper's density.
-LOCAL_MIN_N = 48
+# From this many robots on the engine takes the local step where it applies (run_ideal(cells=None)):
+# where the two steps cost the same CPU per robot-step at the paper's density, between n = 48 and
+# 96 (python -m bench.scaling --crossover; BENCHMARKS.md, "Scaling").
+LOCAL_MIN_N = 64
 
 
 @njit(cache=True)
@@ -57,16 +58,17 @@ def local_lists(robot_pos, target_pos, bad, key, tick, npar, table, counters, se
 
 
 @njit(cache=True)
-def observed_rows_needed(heard_offsets, sensed_offsets, cp) -> int:
-    """The largest neighbours x sensed targets of any robot this tick for A-CMOMMT's observed
-    rows (0 for the strategies that do not read them)."""
+def observed_rows_needed(heard_offsets, sensed_offsets, cp):
+    """(neighbours, sensed targets): the most of each any robot has this tick, the shape
+    A-CMOMMT's observed rows need ((0, 0) for the strategies that do not read them)."""
     if cp.strategy != ACMOMMT and cp.strategy != LOCAL:
-        return 0
-    need = 0
+        return 0, 0
+    most_heard = 0
+    most_sensed = 0
     for i in range(heard_offsets.shape[0] - 1):
-        rows = (heard_offsets[i + 1] - heard_offsets[i]) * (sensed_offsets[i + 1] - sensed_offsets[i])
-        need = max(need, rows)
-    return need
+        most_heard = max(most_heard, heard_offsets[i + 1] - heard_offsets[i])
+        most_sensed = max(most_sensed, sensed_offsets[i + 1] - sensed_offsets[i])
+    return most_heard, most_sensed
 
 
 @njit(inline="always")
@@ -74,7 +76,7 @@ def local_force(i, robot_pos, robot_vel, target_pos, heard_offsets, heard, sense
                 search_heading, cp, nbr, tgt, observed, valid):
     """Robot i's control_force from its lists (local_lists): neighbours and sensed targets
     gathered into the scratch rows nbr (float[>= n, 2]), tgt (float[>= m, 2]) and, for
-    A-CMOMMT, observed (bool[>= observed_rows_needed]); valid: bool[>= max(n, m)], all True.
+    A-CMOMMT, observed (bool[>= observed_rows_needed], 2-d); valid: bool[>= max(n, m)], all True.
     """
     h0 = heard_offsets[i]
     k = heard_offsets[i + 1] - h0
@@ -88,9 +90,9 @@ def local_force(i, robot_pos, robot_vel, target_pos, heard_offsets, heard, sense
         l = sensed[s0 + b]
         tgt[b, 0] = target_pos[l, 0]
         tgt[b, 1] = target_pos[l, 1]
-    rows = observed[: k * q].reshape((k, q)) if cp.strategy == ACMOMMT or cp.strategy == LOCAL \
-        else observed[:0].reshape((0, q))
-    if rows.shape[0] > 0:
+    acmommt = cp.strategy == ACMOMMT or cp.strategy == LOCAL
+    rows = observed[:k, :q] if acmommt else observed[:0, :0]  # read by A-CMOMMT only
+    if acmommt:
         # What each neighbour reports observing, of robot i's sensed targets (the all-pairs
         # step reads its sensed rows, the same expression: metrics.observation.sensed_targets).
         r2 = cp.sensing_radius * cp.sensing_radius
