@@ -133,6 +133,8 @@ def partners_within(queries, points, grid, r2, strict, after_self):
         for gy in range(gy0, gy1):
             candidates += start[gy * nx + gx1] - start[gy * nx + gx0]
     idx = np.empty(candidates, dtype=np.int64)
+    loose = not strict
+    everyone = not after_self
     used = 0
     for k in range(q):
         xk = queries[k, 0]
@@ -143,14 +145,13 @@ def partners_within(queries, points, grid, r2, strict, after_self):
             row = gy * nx
             for p in range(start[row + gx0], start[row + gx1]):
                 j = items[p]
-                if after_self and j <= k:
-                    continue
                 dx = xs[p] - xk
                 dy = ys[p] - yk
                 d2 = dx * dx + dy * dy
-                if d2 < r2 or (not strict and d2 == r2):
-                    idx[used] = j
-                    used += 1
+                # written always, kept only if a partner (there is a slot per candidate): no
+                # branch to mispredict on a test that goes either way about half the time
+                idx[used] = j
+                used += ((d2 < r2) | (loose & (d2 == r2))) & (everyone | (j > k))
         _sort_segment(idx, lo, used)
         offsets[k + 1] = used
     return offsets, idx[:used]

@@ -4,6 +4,9 @@ series, counters, every recorded position), on random layouts at several n, robo
 cell edges, pairs exactly at cr and robot-target pairs exactly at sr, for every strategy on
 perfect, lossy, late, bursty and delay-table disc networks."""
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -139,3 +142,19 @@ def test_which_runs_take_the_local_step():
     # where it does not apply, cells=True changes nothing: the all-pairs step runs
     s = Scenario(robots=12, targets=12, memory=2, trials=2, duration=20.0)
     assert_same_run(run_ideal(s, record=True, cells=True), run_ideal(s, record=True, cells=False), "memory 2")
+
+
+def test_a_large_swarm_holds_no_table_of_all_pairs():
+    """n = m = 20,000 on a lossy network: one n x n table of bools would be 400 MB; the local
+    step's memory grows with n only (peak resident memory of a fresh process, before and after)."""
+    code = ("import resource; from world.config import scenario_from_dict; from world.engine import run_ideal;"
+            "s = scenario_from_dict({'robots': 20000, 'targets': 20000, 'density': 12, 'duration': 2.0,"
+            " 'network': {'loss': 0.2}});"
+            "run_ideal(s.replace(robots=100, targets=100));"
+            "before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss;"
+            "r = run_ideal(s, coverage=False);"
+            "assert r.messages['requests_in_range'].sum() > 0;"
+            "print((resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before) // 1024)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=300)
+    grown_mib = int(out.stdout.strip())
+    assert grown_mib < 100, f"the run grew the process by {grown_mib} MiB"
