@@ -11,8 +11,10 @@ what the network does to LDRT's inputs: neighbours used against neighbours in ra
 density weights c_R, c_T (eqs. 3-7) against the ones a robot would compute knowing every
 robot in range (ESTIMATE_NAMES).
 
-This module owns only the loop and the initial state; every equation lives in the
-modules above, which the networked broker and agents call too.
+For large swarms (world.local_step) who hears whom and who senses what come as lists from
+cell lists instead of n x n and n x m tables, with the same numbers bit for bit. This module
+owns only the loop and the initial state; every equation lives in the modules above, which
+the networked broker and agents call too.
 """
 
 from __future__ import annotations
@@ -335,9 +337,8 @@ def run_ideal(s: Scenario, record: bool = False, first_trial: int = 0,
     or one by one gives the same numbers. ``record`` keeps every state for pictures and for
     comparison with the networked engine; ``estimates`` measures ESTIMATE_NAMES; without
     ``coverage`` eq. 2 is not computed (coverage NaN; nothing else changes). ``cells``: the
-    local step (world.local_step) from LOCAL_MIN_N robots on (None), whatever n (True), never
-    (False); the numbers are the same bit for bit, only the time differs. It applies to memory 0
-    on the disc radio without ``estimates``; other runs are all pairs whatever ``cells`` says.
+    local step from LOCAL_MIN_N robots on (None), whatever n (True), never (False), where
+    local_step_applies; the numbers are the same bit for bit, only the time differs.
     """
     worlds = [initial_world(s, first_trial + k) for k in range(s.trials)]
     return run_worlds(s, worlds, record, estimates, coverage, cells)
