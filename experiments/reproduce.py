@@ -80,7 +80,11 @@ def reproduce(sweeps: list[Sweep], out: Path, *, jobs: int, figures: Path | None
     preload.join()
     from experiments.report import write_report
 
-    return stats, write_report(sweeps, out, figures, report, smoke=smoke)
+    # The results folder may also hold other pipelines' sets (the network study's): the report
+    # reads the reproduction's sets and the ones this run was given, no others.
+    names = {x.name for x in load_sweeps(paper_sweep_files() + sensitivity_sweep_files())}
+    return stats, write_report(sweeps, out, figures, report, smoke=smoke,
+                               sets=names | {x.name for x in sweeps})
 
 
 def resolve_tuned(tuned: list[Sweep], out: Path) -> list[Sweep]:

@@ -264,9 +264,10 @@ def render(results: dict[str, SetResults], figures: list[Path], report: Path,
 
 
 def write_report(sweeps, out: Path, figures: Path, report: Path,
-                 command: str | None = None, smoke: bool = False) -> list[Path]:
-    """Draw the figures and write the report from `out`; returns the figures written."""
-    results = load_results(Path(out))
+                 command: str | None = None, smoke: bool = False, sets: set[str] | None = None) -> list[Path]:
+    """Draw the figures and write the report from `out` (only the result sets named in ``sets``,
+    if given); returns the figures written."""
+    results = {name: r for name, r in load_results(Path(out)).items() if sets is None or name in sets}
     written = write_figures(sweeps, results, Path(figures))
     gain_figures = gains_figures(results.get(MAP), Path(figures), heldout_sets(results, sweeps))
     if command is None:

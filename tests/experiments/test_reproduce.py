@@ -59,6 +59,19 @@ def test_small_sweep_end_to_end_writes_csv_json_figures_report(tmp_path):
     assert "not comparable" in report  # the paper's sets were not run here
 
 
+@pytest.mark.timeout(120)
+def test_the_report_leaves_out_sets_of_other_pipelines_in_the_same_folder(tmp_path):
+    out = run_small(tmp_path, jobs=1)
+    other = json.loads((out / "small" / "summary.json").read_text())
+    other["set"] = "study-other"  # what the network study writes beside the reproduction
+    (out / "study-other").mkdir()
+    (out / "study-other" / "summary.json").write_text(json.dumps(other))
+    (out / "study-other" / "trials.csv").write_bytes((out / "small" / "trials.csv").read_bytes())
+    run_small(tmp_path, jobs=1)  # resumes: nothing to compute, the report again
+    report = (out / "REPRODUCTION.md").read_text()
+    assert "| small | 4 of 4 |" in report and "study-other" not in report
+
+
 @pytest.mark.timeout(180)
 def test_spawned_workers_give_the_same_numbers_as_one_process(tmp_path):
     one = run_small(tmp_path, jobs=1, name="one")
