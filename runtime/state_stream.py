@@ -76,9 +76,10 @@ def decode_state(payload: bytes) -> State:
     return _decoder.decode(payload)
 
 
-def _pairs(mask: np.ndarray) -> list[int]:
-    i, j = np.nonzero(mask)
-    return np.stack([i, j], axis=1).ravel().tolist()
+def _pairs(i: np.ndarray, j: np.ndarray, n: int) -> tuple[np.ndarray, list[int]]:
+    """Pairs (i[k], j[k]) sorted by i then j: their codes ``i * n + j`` and the flat list."""
+    code = np.unique(np.asarray(i, dtype=np.int64) * n + np.asarray(j, dtype=np.int64))
+    return code, np.stack([code // n, code % n], axis=1).ravel().tolist()
 
 
 class StateStream:
@@ -111,11 +112,18 @@ class StateStream:
         return self.watched
 
     def publish_tick(self, *, trial: int, tick: int, robot_pos: np.ndarray, target_pos: np.ndarray,
-                     heard: np.ndarray, in_range: np.ndarray, alive: np.ndarray, observation: float,
-                     coverage: float, observation_mean: float, coverage_mean: float,
-                     messages: Mapping[str, int]) -> None:
-        """Publish one tick (the caller checked :meth:`due`)."""
-        live = alive[:, None] & alive[None, :]
+                     heard: tuple[np.ndarray, np.ndarray], in_range: tuple[np.ndarray, np.ndarray],
+                     alive: np.ndarray, observation: float, coverage: float, observation_mean: float,
+                     coverage_mean: float, messages: Mapping[str, int]) -> None:
+        """Publish one tick (the caller checked :meth:`due`). ``heard``: (requester,
+        responder) of the responses heard in time; ``in_range``: (i, j) of the pairs within
+        ``cr``; both as two int arrays, in any order."""
+        n = robot_pos.shape[0]
+        live = [(i[alive[i] & alive[j]], j[alive[i] & alive[j]]) for i, j in (heard, in_range)]
+        heard_code, heard_flat = _pairs(*live[0], n)
+        range_code, _ = _pairs(*live[1], n)
+        lost_code = range_code[~np.isin(range_code, heard_code)]
+        lost_flat = np.stack([lost_code // n, lost_code % n], axis=1).ravel().tolist()
         state = dict(
             schema=STATE_SCHEMA_VERSION, run=self.run, status="running", reason="", clock=self.clock,
             trial=trial, trials=self.s.trials, tick=tick, steps=self.s.steps, time=tick * self.s.dt,
@@ -123,7 +131,7 @@ class StateStream:
             comm_radius=float(self.s.comm_radius),
             robot_x=robot_pos[:, 0].tolist(), robot_y=robot_pos[:, 1].tolist(),
             target_x=target_pos[:, 0].tolist(), target_y=target_pos[:, 1].tolist(),
-            heard=_pairs(heard & live), lost=_pairs(in_range & ~heard & live),
+            heard=heard_flat, lost=lost_flat,
             failed=np.flatnonzero(~alive).tolist(), observation=float(observation),
             coverage=float(coverage), observation_mean=float(observation_mean),
             coverage_mean=float(coverage_mean), messages={k: int(v) for k, v in messages.items()})

@@ -68,27 +68,21 @@ from metrics.coverage import covered_area
 from metrics.observation import observed_fraction
 from runtime import wire
 from runtime.broker.admission import Admission, BrokerError, Node
-from runtime.broker.delivery import hold_late_responses, request_fates, response_fates, warm_up
+from runtime.broker.delivery import request_lists, warm_up
 from runtime.broker.failures import Failures
 from runtime.broker.incoming import Incoming, Step
 from runtime.broker.outgoing import Outgoing
-from runtime.broker.records import (
-    REQUESTS_DELIVERED,
-    RESPONSES_DELIVERED,
-    STAT_INDEX,
-    STAT_NAMES,
-    TrialRecord,
-)
+from runtime.broker.records import STAT_INDEX, STAT_NAMES, TrialRecord
+from runtime.broker.virtual import VirtualClock
 from runtime.broker.wall import WallClock
 from runtime.state_stream import DEFAULT_RATE, StateStream
 from runtime.transport import Inbox, Subscriptions
 from runtime.warmup import warm_up_telling
 from swarm.dynamics import apply_dynamics, dynamics_params
-from swarm.memory import NEVER
 from world.config import Scenario
 from world.engine import initial_world
-from world.inflight import empty_history, empty_queue, record_state, release_due
-from world.network import advance_links, command_lost, delay_table, network_params
+from world.inflight import empty_history, empty_queue
+from world.network import delay_table, network_params
 from world.targets import move_targets
 
 CLOCKS = ("virtual", "wall")
@@ -98,7 +92,7 @@ DEFAULT_DEADLINE_S = 2.0  # wall seconds a step waits for a live robot before it
 FIRST_DEADLINE_S = 10.0
 
 
-class Broker(Admission, Incoming, Outgoing, WallClock, Failures):
+class Broker(Admission, Incoming, Outgoing, VirtualClock, WallClock, Failures):
     """Runs one mission (all trials) for the agents that join over ``session``.
 
     ``on_event(name, data)`` is called with "started" (all robots joined), "tick"
@@ -161,7 +155,8 @@ class Broker(Admission, Incoming, Outgoing, WallClock, Failures):
         # The state stream for viewers (runtime.state_stream): None turns it off.
         self.state_rate = state_rate
         self._state: StateStream | None = None
-        self._heard_tick = np.zeros((scenario.robots, scenario.robots), dtype=np.bool_)
+        empty = np.zeros(0, dtype=np.int64)
+        self._heard_pairs = (empty, empty)  # (requester, responder) heard in time this tick
 
     # ---- entry point ---------------------------------------------------------------------
 
@@ -182,7 +177,7 @@ class Broker(Admission, Incoming, Outgoing, WallClock, Failures):
                 self._state = StateStream(self.session, self.run_id, self.s, self.clock, self.state_rate)
             # Load (or compile) the world model while the agents join, not in the first tick.
             warming = asyncio.ensure_future(asyncio.to_thread(
-                warm_up_telling, lambda: warm_up(self.s), (request_fates, covered_area),
+                warm_up_telling, lambda: warm_up(self.s), (request_lists, covered_area),
                 "the world model", lambda line: self.log(f"broker: {line}")))
             await self._admit()
             await warming
@@ -236,19 +231,21 @@ class Broker(Admission, Incoming, Outgoing, WallClock, Failures):
         self._tvel = w.target_vel.copy()
         self._key = np.uint64(w.network_key)
         n = s.robots
-        self._bad = np.zeros((n, n), dtype=np.bool_)
-        self._delivered = np.zeros((n, n), dtype=np.bool_)
-        self._delay = np.zeros((n, n))
-        self._sensed = np.zeros((n, s.targets), dtype=np.bool_)
+        self._npar = network_params(s)
+        # Link states only where a chain has them (bursty loss); the wall clock's relays
+        # keep what they delivered per pair (runtime.broker.wall).
+        self._bad = np.zeros((n, n) if self._npar.bursty else (0, 0), dtype=np.bool_)
+        if self.clock == "wall":
+            self._delivered = np.zeros((n, n), dtype=np.bool_)
+            self._delay = np.zeros((n, n))
         self._force = np.zeros((n, 2))
         self._stats = np.zeros(len(STAT_NAMES), dtype=np.int64)
-        self._npar = network_params(s)
         self._table = delay_table(s)
         self._dpar = dynamics_params(s)
         # Memory: late responses held until heard, and the states they carry (world.inflight).
         self._q_sent, self._q_delay = empty_queue(n if s.memory > 0 else 0, s.memory)
         self._hist_pos, self._hist_vel = empty_history(n, s.memory)
-        self._hist_sensed = np.zeros((s.memory + 1, n, s.targets), dtype=np.bool_)  # per tick slot
+        self._hist_targets: list[list[list[int]]] = [[] for _ in range(s.memory + 1)]  # per tick slot
 
     async def _run_trial(self, trial: int) -> TrialRecord:
         s = self.s
@@ -313,85 +310,13 @@ class Broker(Admission, Incoming, Outgoing, WallClock, Failures):
     def _show(self, trial: int, t: int, pos: np.ndarray, tpos: np.ndarray, obs: np.ndarray,
               cov: np.ndarray) -> None:
         """Publish tick ``t`` on the state stream (positions at its start, its links)."""
+        offsets, near = self._near
+        receiver = np.repeat(np.arange(self.s.robots), np.diff(offsets))
+        d = pos[near] - pos[receiver]
         r2 = self.s.comm_radius * self.s.comm_radius
-        d2 = ((pos[:, None, :] - pos[None, :, :]) ** 2).sum(axis=-1)
-        in_range = d2 <= r2
-        np.fill_diagonal(in_range, False)
+        other = (near != receiver) & ((d * d).sum(axis=1) <= r2)  # the soft radio tries every pair
         self._state.publish_tick(
-            trial=trial, tick=t, robot_pos=pos, target_pos=tpos, heard=self._heard_tick,
-            in_range=in_range, alive=self._alive, observation=obs[-1], coverage=cov[-1],
+            trial=trial, tick=t, robot_pos=pos, target_pos=tpos, heard=self._heard_pairs,
+            in_range=(receiver[other], near[other]), alive=self._alive, observation=obs[-1], coverage=cov[-1],
             observation_mean=100.0 * float(obs.mean()), coverage_mean=100.0 * float(cov.mean()),
             messages=dict(zip(STAT_NAMES, self._stats.tolist(), strict=True)))
-
-    async def _virtual_tick(self, trial: int, t: int, _start: float) -> float:
-        """One lock-step tick: three barriers; deliveries decided in simulated time."""
-        s = self.s
-        n = s.robots
-        advance_links(self._bad, self._key, t, self._npar)
-        record_state(self._hist_pos, self._hist_vel, t, self._pos, self._vel)
-        self._send_sensing(trial, t)
-        requests = await self._barrier(wire.Requests, trial, t)
-        self._stats[STAT_INDEX["requests_sent"]] += len(requests)
-        senders = np.fromiter(sorted(requests), dtype=np.int64, count=len(requests))
-        self._delivered[:] = False  # rows of robots that sent nothing must not keep old ticks'
-        request_fates(self._pos, senders, self._bad, self._key, t, self._npar, self._table,
-                      self._delivered, self._delay, self._stats, self._alive)
-        delivered, delay = self._delivered, self._delay
-        batch = []
-        alive = self._alive
-        for node in self.nodes.values():
-            items = [self._heard(j, np.flatnonzero(delivered[:, j]), delay[delivered[:, j], j])
-                     for j in node.robots if alive[j]]
-            if items:
-                batch.append((node, wire.RequestDelivery(trial=trial, tick=t, robots=items)))
-        self._send_all(batch)
-        self._stats[REQUESTS_DELIVERED] += int(np.count_nonzero(delivered))
-        # Only a robot that heard a request owes a Response (an empty one is optional).
-        owing = np.flatnonzero(alive & delivered.any(axis=0)).tolist()
-        responses = await self._barrier(wire.Responses, trial, t, owing)
-        responders, requesters = [], []
-        for j in sorted(responses):
-            for i in responses[j].to:
-                responders.append(j)
-                requesters.append(i)
-        responders = np.asarray(responders, dtype=np.int64)
-        requesters = np.asarray(requesters, dtype=np.int64)
-        on_time = np.zeros(len(responders), dtype=np.bool_)
-        arrival = np.zeros(len(responders))
-        response_fates(self._pos, responders, requesters, self._bad, self._key, t, self._npar,
-                       self._table, delay, on_time, arrival, self._stats)
-        # Heard at this decision point: this tick's on-time responses, then (memory) the late
-        # ones of earlier ticks that arrive now; this tick's late ones wait for theirs.
-        sent = np.full((n, n), NEVER, dtype=np.int64)
-        heard_at = np.zeros((n, n))
-        if s.memory > 0:
-            release_due(self._q_sent, self._q_delay, t, sent, heard_at)
-            hold_late_responses(responders, requesters, on_time, arrival, t, self._q_sent,
-                                self._q_delay, s.memory, self._npar)
-        sent[requesters[on_time], responders[on_time]] = t
-        heard_at[requesters[on_time], responders[on_time]] = arrival[on_time]
-        self._heard_tick = sent == t  # what the state stream shows: this tick's, in time
-        self._stats[RESPONSES_DELIVERED] += int(np.count_nonzero(on_time & alive[requesters]))
-        batch = []
-        for node in self.nodes.values():
-            items = []
-            for i in node.robots:
-                if alive[i]:
-                    js = np.flatnonzero(sent[i] != NEVER)
-                    items.append(self._heard_responses(i, js, sent[i, js], heard_at[i, js]))
-            if items:
-                batch.append((node, wire.ResponseDelivery(trial=trial, tick=t, robots=items)))
-        self._send_all(batch)
-        commands = await self._barrier(wire.Commands, trial, t)
-        force = self._force
-        lost = 0
-        for i, c in commands.items():
-            if command_lost(self._key, t, i, self._npar):  # the model's command loss: zero force
-                force[i] = 0.0
-                lost += 1
-                continue
-            force[i, 0] = c.fx
-            force[i, 1] = c.fy
-        self._stats[STAT_INDEX["commands_applied"]] += len(commands) - lost
-        self._stats[STAT_INDEX["commands_missing"]] += lost
-        return 0.0

@@ -193,7 +193,7 @@ class Incoming:
                                     f"{self._step.kind.__name__}")
 
     def _position_problem(self, e: Any) -> tuple[str, str] | None:
-        px, py = self._pos[e.robot]
+        px, py = self._px[e.robot], self._py[e.robot]  # this tick's Sensing, as Python floats
         if e.x != px or e.y != py:
             return "wrong_position", (f"robot {e.robot} claims ({e.x!r}, {e.y!r}) but is at "
                                       f"({float(px)!r}, {float(py)!r}): echo its Sensing x, y "
@@ -214,23 +214,32 @@ class Incoming:
         if kind is wire.Requests:
             taken = self._step.entries if self.clock == "virtual" else self._requested
             return ("duplicate", f"robot {robot}: a second request this tick") if robot in taken else None
-        vx, vy = self._vel[robot]
+        vx, vy = self._vx[robot], self._vy[robot]
         if e.vx != vx or e.vy != vy:
             return "wrong_velocity", (f"robot {robot} claims velocity ({e.vx!r}, {e.vy!r}) but moves at "
                                       f"({float(vx)!r}, {float(vy)!r}): echo its Sensing vx, vy exactly")
-        sensed = np.flatnonzero(self._sensed[robot]).tolist()
+        sensed = self._targets_now[robot]
         if e.targets != sensed:
             return "wrong_targets", (f"robot {robot} reports observing targets {e.targets} but senses "
                                      f"{sensed}: echo its Sensing target_ids (ascending)")
-        to = e.to
-        delivered = self._delivered
-        if len(set(to)) != len(to) or any(not (0 <= i < self.s.robots) or not delivered[i, robot]
-                                          for i in to):
-            return "not_requested", f"robot {robot} answers {to}"
+        if not self._requested_of(robot, e.to):
+            return "not_requested", f"robot {robot} answers {e.to}"
         answered = self._step.entries if self.clock == "virtual" else self._answered
-        if robot in answered and (self.clock == "virtual" or answered[robot].intersection(to)):
+        if robot in answered and (self.clock == "virtual" or answered[robot].intersection(e.to)):
             return "duplicate", f"robot {robot} answered twice"
         return None
+
+    def _requested_of(self, robot: int, to: list[int]) -> bool:
+        """Whether every robot in ``to`` (each once) sent a request that reached ``robot``."""
+        if self.clock == "wall":
+            delivered = self._delivered
+            return len(set(to)) == len(to) and all(0 <= i < self.s.robots and delivered[i, robot] for i in to)
+        offsets, sender = self._requests_heard
+        heard = sender[offsets[robot]:offsets[robot + 1]]
+        if len(to) == heard.shape[0] and to == heard.tolist():
+            return True  # the honest answer: every request it heard, in their order
+        return (len(set(to)) == len(to) and all(0 <= i < self.s.robots for i in to)
+                and bool(np.isin(np.asarray(to, dtype=np.int64), heard).all()))
 
     def _refuse(self, robot: int, reason: str, detail: str) -> None:
         self._invalid(reason, detail)

@@ -27,7 +27,7 @@ import asyncio
 import numpy as np
 
 from runtime import wire
-from runtime.broker.delivery import request_fates, response_fates
+from runtime.broker.delivery import neighbour_lists, request_lists, response_fates
 from runtime.broker.incoming import Step
 from runtime.broker.records import REQUESTS_DELIVERED, RESPONSES_DELIVERED, STAT_INDEX
 from world.inflight import record_state
@@ -54,8 +54,9 @@ class WallClock:
         if t == 0 and trial == 0:  # the deadline counts from the start, the first one longer
             self._last_heard[:] = self._tick_start + self.first_deadline - self.step_timeout
         self._check_silence()
+        self._near = neighbour_lists(self._pos, self._npar)
         self._delivered[:] = False
-        self._heard_tick = np.zeros_like(self._delivered)
+        self._heard_list: list[tuple[int, int]] = []  # (requester, responder) heard in time
         self._requested: set[int] = set()
         self._answered = {}
         self._tick_commands = {}
@@ -86,6 +87,7 @@ class WallClock:
         self._stats[STAT_INDEX["commands_applied"]] += applied
         # A failed robot misses nothing: it is not expected to command.
         self._stats[STAT_INDEX["commands_missing"]] += int(self._alive.sum()) - applied
+        self._heard_pairs = self._pairs_heard
         return end
 
     def _relay_requests(self, entries: list[wire.Request]) -> None:
@@ -96,12 +98,16 @@ class WallClock:
         now = asyncio.get_running_loop().time()
         # Sensing -> Requests, once per robot
         self.reply_delays.extend([(self._trial, now - self._tick_start)] * len(entries))
-        request_fates(self._pos, senders, self._bad, self._key, self._step.tick, self._npar,
-                      self._table, self._delivered, self._delay, self._stats, self._alive)
+        is_sender = np.zeros(self.s.robots, dtype=np.bool_)
+        is_sender[senders] = True
+        offsets, sender, delay = request_lists(self._pos, *self._near, is_sender, self._alive, self._bad,
+                                               self._key, self._step.tick, self._npar, self._table, self._stats)
+        receiver = np.repeat(np.arange(self.s.robots), np.diff(offsets))
+        self._delivered[sender, receiver] = True
+        self._delay[sender, receiver] = delay
         step = self._step
-        for i in senders:
-            for j in np.flatnonzero(self._delivered[i]):
-                self._later(self._delay[i, j], step, wire.RequestDelivery, int(j), int(i))
+        for k in np.lexsort((receiver, sender)):  # per sender, as they were asked
+            self._later(float(delay[k]), step, wire.RequestDelivery, int(receiver[k]), int(sender[k]))
 
     def _relay_responses(self, entries: list[wire.Response]) -> None:
         """Wall clock: decide each response now; deliver it if it beats the decision point (or,
@@ -117,7 +123,7 @@ class WallClock:
         on_time = np.zeros(len(responders), dtype=np.bool_)
         arrival = np.zeros(len(responders))
         response_fates(self._pos, responders, requesters, self._bad, self._key, step.tick, self._npar,
-                       self._table, self._delay, on_time, arrival, self._stats)
+                       self._table, self._delay[requesters, responders], on_time, arrival, self._stats)
         remember = self.s.memory > 0
         for k in np.flatnonzero(on_time | (remember & (arrival <= self.s.dt))):
             j, i = int(responders[k]), int(requesters[k])
@@ -169,7 +175,7 @@ class WallClock:
             return  # nobody keeps it
         if not late:
             self._stats[RESPONSES_DELIVERED] += 1
-            self._heard_tick[receiver, sender] = True  # what the state stream shows
+            self._heard_list.append((receiver, sender))  # what the state stream shows
         node = self.nodes[self.owner[receiver]]
         heard = self._heard_responses(receiver, np.array([sender]), np.array([step.tick]),
                                       np.array([arrival]))
@@ -181,3 +187,8 @@ class WallClock:
         silent = np.flatnonzero(self._alive & (now - self._last_heard > self.step_timeout))
         if silent.size:
             self._fail_late(silent.tolist(), f"no valid entry for more than {self.step_timeout:g} s")
+
+    @property
+    def _pairs_heard(self) -> tuple[np.ndarray, np.ndarray]:
+        pairs = np.asarray(self._heard_list, dtype=np.int64).reshape(-1, 2)
+        return pairs[:, 0], pairs[:, 1]
