@@ -113,7 +113,7 @@ async def _split(s: Scenario, per: int, profile: bool) -> dict:
               "agent_cpu": 100 * (cpu["agents1"] - cpu["agents0"]) / wall / processes}
     if profiler:
         text = io.StringIO()
-        pstats.Stats(profiler, stream=text).sort_stats("tottime").print_stats(14)
+        pstats.Stats(profiler, stream=text).sort_stats(os.environ.get("LDRT_PROFILE_SORT", "tottime")).print_stats(int(os.environ.get("LDRT_PROFILE_TOP", "14")))
         result["profile"] = text.getvalue()
     return result
 

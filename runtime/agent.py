@@ -41,7 +41,7 @@ from runtime import wire
 from runtime.broker.records import id_ranges
 from runtime.link import PROBE, BrokerLink, LinkError
 from runtime.transport import ALIVE, DATA, GONE, LINK_DOWN, LINK_UP, Inbox, Subscriptions, declare_reliable_publisher
-from swarm.control import control_force, control_params, search_heading_at_wall
+from swarm.control import ACMOMMT, LOCAL, control_force, control_params, search_heading_at_wall
 from swarm.memory import NEVER, memory_params, neighbour_estimates, remember_all
 from world.config import Scenario
 from world.search import search_headings
@@ -94,8 +94,9 @@ class RobotAgent:
         self._est = np.zeros((n, 2))
         self._mask = np.zeros(n, dtype=np.bool_)
         # The targets each robot's last report said it observed (A-CMOMMT's weights), kept
-        # with that report: the same rows as _sent, _pos, _vel.
-        self._observed = np.zeros((n, scenario.targets), dtype=np.bool_)
+        # with that report (robot id -> target ids): only robots heard from have one.
+        self._reported: dict[int, list[int]] = {}
+        self._reads_observed = self.params.strategy in (ACMOMMT, LOCAL)
         self.decided = True
 
     def on_sensing(self, trial: int, tick: int, sensing: wire.RobotSensing) -> wire.Request:
@@ -105,7 +106,7 @@ class RobotAgent:
             self._table = search_headings(self.s.seed, trial, self.robot, self.s.search_legs)
             self._leg = -1
             self._sent[:] = NEVER  # a new trial: nobody heard yet
-            self._observed[:] = False
+            self._reported.clear()
         # The wall rule from our own position, tick by tick, as the ideal engine applies it.
         leg = min(tick // self.s.search_leg_steps, len(self._table) - 1)
         if leg != self._leg:
@@ -129,10 +130,10 @@ class RobotAgent:
         """Keep the reports that arrived (fresher than what we hold). One that comes after our
         decision (wall clock) is not wasted: it is memory for the next tick."""
         if heard.senders:
-            for k, j in enumerate(heard.senders):  # the reports remember_all will keep
-                if heard.sent[k] > self._sent[j]:
-                    self._observed[j] = False
-                    self._observed[j, heard.targets[k]] = True
+            sent, reported = self._sent, self._reported
+            for j, tick, targets in zip(heard.senders, heard.sent, heard.targets, strict=True):
+                if tick > sent[j]:  # the reports remember_all will keep
+                    reported[j] = targets
             remember_all(self._sent, self._pos, self._vel, np.asarray(heard.senders, dtype=np.int64),
                          np.asarray(heard.sent, dtype=np.int64), np.asarray(heard.x, dtype=np.float64),
                          np.asarray(heard.y, dtype=np.float64), np.asarray(heard.vx, dtype=np.float64),
@@ -154,10 +155,18 @@ class RobotAgent:
             tgt_mask = np.ones(len(order), dtype=np.bool_)
         else:
             tgt, tgt_mask = _NO_ROWS, _NO_MASK
+        # Only the neighbours' rows, in ascending id order: control_force reads no other row, so
+        # its sums run over the same rows in the same order as with all n (the ideal engine's).
+        rows = np.flatnonzero(self._mask)
         # The neighbour rows' observed targets, in the columns of our target rows (ids ascending).
-        observed = self._observed[:, np.sort(np.asarray(sensing.target_ids, dtype=np.int64))]
+        observed = np.zeros((rows.shape[0], len(sensing.target_ids)), dtype=np.bool_)
+        if self._reads_observed and observed.size:
+            columns = np.sort(np.asarray(sensing.target_ids, dtype=np.int64))
+            for r, j in enumerate(rows.tolist()):
+                observed[r] = np.isin(columns, self._reported.get(j, ()))
         fx, fy = control_force(np.array([sensing.x, sensing.y]), np.array([sensing.vx, sensing.vy]),
-                               self._est, self._mask, observed, tgt, tgt_mask, self._heading, self.params)
+                               self._est[rows], np.ones(rows.shape[0], dtype=np.bool_), observed, tgt,
+                               tgt_mask, self._heading, self.params)
         return wire.Command(robot=self.robot, fx=float(fx), fy=float(fy))
 
 
@@ -217,10 +226,14 @@ class AgentNode:
             decision_delay = scenario.network.decision_time / self.welcome.time_scale
             queues = {r: asyncio.Queue() for r in self.robots}
             agents = {r: RobotAgent(r, scenario) for r in self.robots}
+            self._agents = agents
             try:
                 async with asyncio.TaskGroup() as group:
+                    # Virtual clock: each batch is answered in one pass over its robots (they
+                    # react at once, in the order the broker listed them); the wall clock needs
+                    # a task per robot, for each robot's own decision timer.
                     robot_tasks = [group.create_task(self._drive(agents[r], queues[r], wall, decision_delay),
-                                                     name=f"robot-{r}") for r in self.robots]
+                                                     name=f"robot-{r}") for r in self.robots] if wall else []
                     try:
                         await self._dispatch(inbox, queues)
                     finally:
@@ -315,7 +328,9 @@ class AgentNode:
                         raise self._link.lost() from None
             msg = self._decode(item)
             t = type(msg)
-            if t is wire.Sensing or t is wire.RequestDelivery or t is wire.ResponseDelivery:
+            if (t is wire.Sensing or t is wire.RequestDelivery or t is wire.ResponseDelivery) and self._virtual:
+                self._answer_batch(t, msg)
+            elif t is wire.Sensing or t is wire.RequestDelivery or t is wire.ResponseDelivery:
                 entries = msg.robots
                 if t is wire.RequestDelivery:  # nothing heard, nothing to answer
                     entries = [e for e in entries if e.senders]
@@ -329,6 +344,30 @@ class AgentNode:
                 self.end_reason = msg.reason
                 return
             # Welcome repeated (we sent Join more than once), Reject for an impostor: ignore.
+
+    def _answer_batch(self, kind: type, msg: Any) -> None:
+        """Virtual clock: every addressed robot reacts to its entry of ``msg`` now; their
+        answers leave as one message (what _drive and send do robot by robot, in one pass)."""
+        trial, tick = msg.trial, msg.tick
+        agents = self._agents
+        answers = []
+        for entry in msg.robots:
+            agent = agents.get(entry.robot)
+            if agent is None:
+                self.invalid += 1
+                self.log(f"agent {self.node}: broker sent data for robot {entry.robot}, not ours")
+            elif kind is wire.Sensing:
+                answers.append(agent.on_sensing(trial, tick, entry))
+            elif (agent._trial, agent._tick) != (trial, tick):
+                continue  # a delivery for a tick this robot was not told of
+            elif kind is wire.RequestDelivery:
+                if entry.senders:  # nothing heard, nothing to answer
+                    answers.append(agent.on_requests(entry))
+            else:
+                agent.on_responses(entry)
+                answers.append(agent.decide())
+        if answers:
+            self._publish((_ANSWER[kind], trial, tick), answers)
 
     def _say_back(self, outage_since: float | None) -> None:
         if outage_since is not None and self._link.trouble_since is None:
