@@ -1,12 +1,6 @@
-"""Robot agents: one asyncio task per robot, several robots per process if wanted.
+"""Robot agents: the robots of one process, driven over one Zenoh session.
 
-A :class:`RobotAgent` is what one robot does in the paper's LDRT loop, and nothing more: it
-receives its pose and sensed targets, sends a request with its coordinates, answers the
-requests it hears with its coordinates and the ids of the targets it observes (A-CMOMMT's
-weights need them), and at its decision point computes its force with
-``swarm.control.control_force`` (the same compiled function the ideal engine calls, with
-neighbours and targets in ascending id order so the float sums match bit for bit) and sends
-it as a command. It never moves itself: the broker applies the dynamics.
+A :class:`RobotAgent` (runtime.robot) is what one robot does in the paper's LDRT loop.
 
 An :class:`AgentNode` is one process's Zenoh client session carrying one or more robots: it
 joins the broker (handshake in docs/protocol.md), hands each robot its share of every batch
@@ -19,7 +13,8 @@ out.
 
 Decision point: with the virtual clock the broker delivers exactly the responses heard at the
 decision point (on time, and with memory the late ones of earlier ticks), so a robot decides as
-soon as they are in; with the wall clock a robot decides on its own timer,
+soon as they are in (the node answers each batch in one pass over its robots); with the wall
+clock each robot is an asyncio task and decides on its own timer,
 ``decision_time / time_scale`` wall seconds after its sensing arrived, with whatever responses
 came by then (later ones of the same tick become memory for the next).
 """
@@ -34,21 +29,16 @@ from collections.abc import Callable
 from typing import Any
 
 import msgspec
-import numpy as np
 import zenoh
 
 from runtime import wire
 from runtime.broker.records import id_ranges
 from runtime.link import PROBE, BrokerLink, LinkError
+from runtime.robot import RobotAgent
 from runtime.transport import ALIVE, DATA, GONE, LINK_DOWN, LINK_UP, Inbox, Subscriptions, declare_reliable_publisher
-from swarm.control import ACMOMMT, LOCAL, control_force, control_params, search_heading_at_wall
-from swarm.memory import NEVER, memory_params, neighbour_estimates, remember_all
 from world.config import Scenario
-from world.search import search_headings
 
 LOST_CONTACT_S = 1.0  # a silence this long before a Failed(disconnected) was an outage
-_NO_ROWS = np.zeros((0, 2))
-_NO_MASK = np.zeros(0, dtype=np.bool_)
 
 
 _ANSWER = {wire.Sensing: wire.Requests, wire.RequestDelivery: wire.Responses,
@@ -69,105 +59,7 @@ class AgentError(RuntimeError):
         super().__init__(template if robots is None else template.format(robots=id_ranges(robots)))
 
 
-class RobotAgent:
-    """One robot's reactions to what the broker delivers (pure apart from its own state).
-
-    Its state is its memory of the other robots (swarm.memory): the last report heard from
-    each, with the tick it was sent, kept across ticks (and forgotten at a new trial).
-    """
-
-    def __init__(self, robot: int, scenario: Scenario) -> None:
-        self.robot = robot
-        self.s = scenario
-        self.params = control_params(scenario)
-        self.memory = memory_params(scenario)
-        self._trial: int | None = None
-        self._table = np.zeros(0)
-        self._leg = -1
-        self._heading = 0.0  # this leg's search heading, after the wall rule
-        self._sensing: wire.RobotSensing | None = None
-        self._tick = -1
-        n = scenario.robots
-        self._sent = np.full(n, NEVER, dtype=np.int64)  # tick of each robot's last report
-        self._pos = np.zeros((n, 2))
-        self._vel = np.zeros((n, 2))
-        self._est = np.zeros((n, 2))
-        self._mask = np.zeros(n, dtype=np.bool_)
-        # The targets each robot's last report said it observed (A-CMOMMT's weights), kept
-        # with that report (robot id -> target ids): only robots heard from have one.
-        self._reported: dict[int, list[int]] = {}
-        self._reads_observed = self.params.strategy in (ACMOMMT, LOCAL)
-        self.decided = True
-
-    def on_sensing(self, trial: int, tick: int, sensing: wire.RobotSensing) -> wire.Request:
-        """A tick begins: remember pose and targets, broadcast a request with our coordinates."""
-        if trial != self._trial:
-            self._trial = trial
-            self._table = search_headings(self.s.seed, trial, self.robot, self.s.search_legs)
-            self._leg = -1
-            self._sent[:] = NEVER  # a new trial: nobody heard yet
-            self._reported.clear()
-        # The wall rule from our own position, tick by tick, as the ideal engine applies it.
-        leg = min(tick // self.s.search_leg_steps, len(self._table) - 1)
-        if leg != self._leg:
-            self._leg = leg
-            self._heading = float(self._table[leg])
-        self._heading = float(search_heading_at_wall(self._heading, sensing.x, sensing.y, self.params))
-        self._sensing = sensing
-        self._tick = tick
-        self.decided = False
-        return wire.Request(robot=self.robot, x=sensing.x, y=sensing.y)
-
-    def on_requests(self, heard: wire.Heard) -> wire.Response:
-        """Answer every request heard, with our coordinates and velocity (LDRT: "respond their
-        current coordinates"; the velocity lets a listener extrapolate) and the targets we
-        observe (A-CMOMMT's weights)."""
-        sensing = self._sensing
-        return wire.Response(robot=self.robot, x=sensing.x, y=sensing.y, vx=sensing.vx,
-                             vy=sensing.vy, to=list(heard.senders), targets=sorted(sensing.target_ids))
-
-    def on_responses(self, heard: wire.HeardResponses) -> None:
-        """Keep the reports that arrived (fresher than what we hold). One that comes after our
-        decision (wall clock) is not wasted: it is memory for the next tick."""
-        if heard.senders:
-            sent, reported = self._sent, self._reported
-            for j, tick, targets in zip(heard.senders, heard.sent, heard.targets, strict=True):
-                if tick > sent[j]:  # the reports remember_all will keep
-                    reported[j] = targets
-            remember_all(self._sent, self._pos, self._vel, np.asarray(heard.senders, dtype=np.int64),
-                         np.asarray(heard.sent, dtype=np.int64), np.asarray(heard.x, dtype=np.float64),
-                         np.asarray(heard.y, dtype=np.float64), np.asarray(heard.vx, dtype=np.float64),
-                         np.asarray(heard.vy, dtype=np.float64))
-
-    def decide(self) -> wire.Command:
-        """The force from the neighbours our memory lets us use and the sensed targets
-        (eqs. 3-9), as a command."""
-        sensing = self._sensing
-        self.decided = True
-        neighbour_estimates(sensing.x, sensing.y, self._sent, self._pos, self._vel, self._tick,
-                            self.memory, self._est, self._mask)
-        if sensing.target_ids:
-            tgt = np.empty((len(sensing.target_ids), 2))
-            tgt[:, 0] = sensing.target_x
-            tgt[:, 1] = sensing.target_y
-            order = np.argsort(sensing.target_ids, kind="stable")  # ascending ids (normally already)
-            tgt = tgt[order]
-            tgt_mask = np.ones(len(order), dtype=np.bool_)
-        else:
-            tgt, tgt_mask = _NO_ROWS, _NO_MASK
-        # Only the neighbours' rows, in ascending id order: control_force reads no other row, so
-        # its sums run over the same rows in the same order as with all n (the ideal engine's).
-        rows = np.flatnonzero(self._mask)
-        # The neighbour rows' observed targets, in the columns of our target rows (ids ascending).
-        observed = np.zeros((rows.shape[0], len(sensing.target_ids)), dtype=np.bool_)
-        if self._reads_observed and observed.size:
-            columns = np.sort(np.asarray(sensing.target_ids, dtype=np.int64))
-            for r, j in enumerate(rows.tolist()):
-                observed[r] = np.isin(columns, self._reported.get(j, ()))
-        fx, fy = control_force(np.array([sensing.x, sensing.y]), np.array([sensing.vx, sensing.vy]),
-                               self._est[rows], np.ones(rows.shape[0], dtype=np.bool_), observed, tgt,
-                               tgt_mask, self._heading, self.params)
-        return wire.Command(robot=self.robot, fx=float(fx), fy=float(fy))
+__all__ = ["AgentError", "AgentNode", "RobotAgent", "warm_up"]
 
 
 class AgentNode:
