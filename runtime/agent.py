@@ -36,6 +36,7 @@ from runtime.broker.records import id_ranges
 from runtime.link import PROBE, BrokerLink, LinkError
 from runtime.robot import RobotAgent
 from runtime.transport import ALIVE, DATA, GONE, LINK_DOWN, LINK_UP, Inbox, Subscriptions, declare_reliable_publisher
+from runtime.warmup import steady_heap
 from world.config import Scenario
 
 LOST_CONTACT_S = 1.0  # a silence this long before a Failed(disconnected) was an outage
@@ -120,17 +121,8 @@ class AgentNode:
             agents = {r: RobotAgent(r, scenario) for r in self.robots}
             self._agents = agents
             try:
-                async with asyncio.TaskGroup() as group:
-                    # Virtual clock: each batch is answered in one pass over its robots (they
-                    # react at once, in the order the broker listed them); the wall clock needs
-                    # a task per robot, for each robot's own decision timer.
-                    robot_tasks = [group.create_task(self._drive(agents[r], queues[r], wall, decision_delay),
-                                                     name=f"robot-{r}") for r in self.robots] if wall else []
-                    try:
-                        await self._dispatch(inbox, queues)
-                    finally:
-                        for task in robot_tasks:
-                            task.cancel()
+                with steady_heap():
+                    await self._drive_all(agents, queues, wall, decision_delay)
             except* (AgentError, LinkError) as errors:  # one clear error, not a group
                 raise _agent_error(errors.exceptions[0]) from None
             self._flush()
@@ -145,6 +137,21 @@ class AgentNode:
                 self._up.undeclare()
             except zenoh.ZError:
                 pass
+
+    async def _drive_all(self, agents: dict[int, RobotAgent], queues: dict[int, asyncio.Queue], wall: bool,
+                         decision_delay: float) -> None:
+        """Dispatch every batch to the robots until End (wall clock: a task per robot)."""
+        async with asyncio.TaskGroup() as group:
+            # Virtual clock: each batch is answered in one pass over its robots (they react at
+            # once, in the order the broker listed them); the wall clock needs a task per
+            # robot, for each robot's own decision timer.
+            robot_tasks = [group.create_task(self._drive(agents[r], queues[r], wall, decision_delay),
+                                             name=f"robot-{r}") for r in self.robots] if wall else []
+            try:
+                await self._dispatch(self._inbox, queues)
+            finally:
+                for task in robot_tasks:
+                    task.cancel()
 
     async def _join(self, inbox: Inbox, join_publisher: Any) -> None:
         """Send Join until Welcome (or Reject) comes; the first copy may race the broker."""

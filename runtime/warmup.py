@@ -5,13 +5,20 @@ numba compiles a function on its first call, or loads its machine code from the 
 takes ~0.5 s; compiling, the first time after an install or an edit of a compiled source,
 takes seconds (the agent's control law) to tens of seconds (the broker's world model on two
 busy cores). Both the broker and the agents do it before the first tick, never in it.
+
+They also settle the heap before the first tick (:func:`steady_heap`): a tick allocates
+thousands of short-lived messages and lists, and Python's cyclic garbage collector, run every
+700 allocations by default, would walk every long-lived object (imports, compiled code) again
+and again: at n = 1,000 that was a third of the broker's tick.
 """
 
 from __future__ import annotations
 
+import gc
 import os
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
 from typing import Any
 
 
@@ -38,3 +45,29 @@ def warm_up_telling(warm_up: Callable[[], None], functions: Iterable[Any], what:
     if cold:
         log(f"compiled {what} in {took:.1f} s")
     return took
+
+
+YOUNG_THRESHOLD = 20_000  # allocations between collections of the youngest generation
+_steady = {"depth": 0, "before": (700, 10, 10)}  # nested missions in one process (tests, one
+# process carrying the broker and its agents) settle the heap once and restore it last
+
+
+@contextmanager
+def steady_heap(young: int = YOUNG_THRESHOLD) -> Iterator[None]:
+    """While a mission runs: what exists now is frozen (never scanned by the cyclic collector)
+    and the youngest generation is collected every ``young`` allocations, not 700. The
+    messages of a tick hold no reference cycles: reference counting frees them as before.
+    Restored when the last mission of the process ends."""
+    if _steady["depth"] == 0:
+        gc.collect()
+        gc.freeze()
+        _steady["before"] = gc.get_threshold()
+        gc.set_threshold(young, *_steady["before"][1:])
+    _steady["depth"] += 1
+    try:
+        yield
+    finally:
+        _steady["depth"] -= 1
+        if _steady["depth"] == 0:
+            gc.set_threshold(*_steady["before"])
+            gc.unfreeze()

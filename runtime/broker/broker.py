@@ -77,7 +77,7 @@ from runtime.broker.virtual import VirtualClock
 from runtime.broker.wall import WallClock
 from runtime.state_stream import DEFAULT_RATE, StateStream
 from runtime.transport import Inbox, Subscriptions
-from runtime.warmup import warm_up_telling
+from runtime.warmup import steady_heap, warm_up_telling
 from swarm.dynamics import apply_dynamics, dynamics_params
 from world.config import Scenario
 from world.engine import initial_world
@@ -183,13 +183,14 @@ class Broker(Admission, Incoming, Outgoing, VirtualClock, WallClock, Failures):
             await warming
             self.running = True
             self.on_event("started", None)
-            for trial in range(self.s.trials):
-                record = await self._run_trial(trial)
-                self.trials.append(record)
-                self.on_event("trial", record)
-                if self.abort_reason is not None:
-                    reason = self.abort_reason
-                    break
+            with steady_heap():
+                for trial in range(self.s.trials):
+                    record = await self._run_trial(trial)
+                    self.trials.append(record)
+                    self.on_event("trial", record)
+                    if self.abort_reason is not None:
+                        reason = self.abort_reason
+                        break
         except BaseException as exc:
             orderly = isinstance(exc, BrokerError)
             reason = str(exc) if orderly else f"broker stopped ({type(exc).__name__})"
