@@ -39,6 +39,10 @@ class TransportError(RuntimeError):
     """A Zenoh session could not be opened (bad endpoint, nobody listening, port taken)."""
 
 
+SHM_POOL_BYTES = 2 * 1024 * 1024
+ZENOH_DEFAULT_SHM_POOL_BYTES = 16 * 1024 * 1024
+
+
 def check_endpoint(endpoint: str, flag: str = "endpoint") -> None:
     """TransportError (one line) unless ``endpoint`` reads PROTOCOL/ADDRESS, e.g. tcp/HOST:PORT.
 
@@ -74,6 +78,13 @@ def _base_config(mode: str, extra: dict[str, Any] | None, config_file: str | Non
         raise TransportError(f"Zenoh config file {config_file}: {one_line(exc)}") from None
     _insert(config, "mode", mode)
     _insert(config, "scouting/multicast/enabled", False)
+    # On one host Zenoh passes messages over 3 KB through a shared-memory pool of each
+    # process, which every receiver maps: its default 16 MiB per process made a third of the
+    # broker's resident memory at n = 1,000 (8 agent pools). 2 MiB holds a tick's messages;
+    # a message that does not fit goes over the socket. A user's file setting it wins.
+    pool = "transport/shared_memory/transport_optimization/pool_size"
+    if json.loads(config.get_json(pool)) == ZENOH_DEFAULT_SHM_POOL_BYTES:
+        _insert(config, pool, SHM_POOL_BYTES)
     for key, value in (extra or {}).items():
         _insert(config, key, value)
     return config
