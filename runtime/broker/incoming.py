@@ -133,6 +133,15 @@ class Incoming:
                                                f"trial {now[0]} tick {now[1]}")
         step = self._step
         current = when == now and step is not None and (self.clock == "wall" or kind is step.kind)
+        if current and self.clock == "virtual" and self._all_valid(kind, node, entries):
+            if self._rejected:
+                for e in entries:
+                    self._rejected.pop(e.robot, None)
+            if kind is wire.Requests:
+                return self._on_requests(step, entries)
+            if kind is wire.Responses:
+                return self._on_responses(step, entries)
+            return self._on_commands(step, entries)
         valid, seen = [], set()
         for e in entries:
             robot = e.robot
@@ -169,6 +178,29 @@ class Incoming:
             self._on_responses(step, valid)
         else:
             self._on_commands(step, valid)
+
+    def _all_valid(self, kind: type, node: Node, entries: list) -> bool:
+        """Virtual clock, the open step: whether every entry passes every check of the loop
+        in _on_tick_message, tested a column at a time (a node's honest batch). False sends
+        the message through that loop, which finds and counts what is wrong."""
+        robots = [e.robot for e in entries]
+        unique = set(robots)
+        if len(unique) != len(robots) or not unique <= node.robot_set or not unique.isdisjoint(self.failed) \
+                or not unique.isdisjoint(self._step.entries):
+            return False
+        if kind is wire.Commands:
+            return all(map(math.isfinite, [e.fx for e in entries])) and \
+                all(map(math.isfinite, [e.fy for e in entries]))
+        px, py = self._px, self._py
+        if [e.x for e in entries] != [px[r] for r in robots] or [e.y for e in entries] != [py[r] for r in robots]:
+            return False
+        if kind is wire.Requests:
+            return True
+        vx, vy, targets, heard = self._vx, self._vy, self._targets_now, self._senders_heard
+        return ([e.vx for e in entries] == [vx[r] for r in robots]
+                and [e.vy for e in entries] == [vy[r] for r in robots]
+                and [e.targets for e in entries] == [targets[r] for r in robots]
+                and [e.to for e in entries] == [heard[r] for r in robots])
 
     def _resumable(self, node: Node, robot: int) -> bool:
         """Wall clock: a robot failed for silence or bad entries comes back with a valid one."""

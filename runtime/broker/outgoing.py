@@ -77,9 +77,11 @@ class Outgoing:
         o = offsets.tolist()
         s, x, y = sender.tolist(), self._pos[sender, 0].tolist(), self._pos[sender, 1].tolist()
         d = delay.tolist()
+        # What each robot heard, as its honest Response's ``to`` will list it (the check).
+        self._senders_heard = heard = [s[o[j]:o[j + 1]] for j in range(self.s.robots)]
         batch = []
         for node in self.nodes.values():
-            items = [wire.Heard(robot=j, senders=s[o[j]:o[j + 1]], x=x[o[j]:o[j + 1]], y=y[o[j]:o[j + 1]],
+            items = [wire.Heard(robot=j, senders=heard[j], x=x[o[j]:o[j + 1]], y=y[o[j]:o[j + 1]],
                                 arrival=d[o[j]:o[j + 1]]) for j in self._live_robots(node)]
             if items:
                 batch.append((node, wire.RequestDelivery(trial=trial, tick=tick, robots=items)))
