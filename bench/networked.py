@@ -2,6 +2,7 @@
 
     python -m bench.networked                       # n = 6, 12, 24 (1 robot/process), 100 (25/process)
     python -m bench.networked --robots 6 --ticks 1000 --profile
+    python -m bench.networked --robots 1000 --per-process 125 --density 12 --ticks 200 --profile
 
 For each swarm size it measures, with m = n targets and the default scenario otherwise:
 
@@ -36,7 +37,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from world.config import Scenario
+from world.config import Scenario, scenario_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -113,7 +114,7 @@ async def _split(s: Scenario, per: int, profile: bool) -> dict:
               "agent_cpu": 100 * (cpu["agents1"] - cpu["agents0"]) / wall / processes}
     if profiler:
         text = io.StringIO()
-        pstats.Stats(profiler, stream=text).sort_stats(os.environ.get("LDRT_PROFILE_SORT", "tottime")).print_stats(int(os.environ.get("LDRT_PROFILE_TOP", "14")))
+        pstats.Stats(profiler, stream=text).sort_stats("tottime").print_stats(14)
         result["profile"] = text.getvalue()
     return result
 
@@ -246,6 +247,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--robots", type=int, nargs="+", default=[6, 12, 24, 100])
     p.add_argument("--ticks", type=int, default=1000, help="ticks per mission (default 1000; 300 for n > 24)")
     p.add_argument("--per-process", type=int, help="robots per agent process (default 1, 25 for n > 24)")
+    p.add_argument("--density", type=float,
+                   help="robots per 100 x 100 m, the arena growing with n (default: the 100 m arena)")
     p.add_argument("--profile", action="store_true", help="print the broker's profile (split run)")
     p.add_argument("--skip", choices=["split", "floor"], action="append", default=[])
     p.add_argument("--echo", nargs=2, metavar=("ENDPOINT", "NODE"), help=argparse.SUPPRESS)
@@ -268,7 +271,8 @@ def main(argv: list[str] | None = None) -> int:
     for n in args.robots:
         per = _layout(n, args.per_process)
         ticks = args.ticks if n <= 24 or args.ticks != 1000 else 300
-        s = Scenario(robots=n, targets=n, duration=float(ticks))
+        s = (Scenario(robots=n, targets=n, duration=float(ticks)) if args.density is None else
+             scenario_from_dict({"robots": n, "targets": n, "density": args.density, "duration": float(ticks)}))
         mission = bench_mission(s, per)
         split = bench_split(s, per, args.profile) if "split" not in args.skip else None
         floor = bench_floor(n, per, ticks) if "floor" not in args.skip else None

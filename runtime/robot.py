@@ -35,6 +35,7 @@ class RobotAgent:
         self._trial: int | None = None
         self._table = np.zeros(0)
         self._leg = -1
+        self._leg_steps = scenario.search_leg_steps
         self._heading = 0.0  # this leg's search heading, after the wall rule
         self._sensing: wire.RobotSensing | None = None
         self._tick = -1
@@ -59,7 +60,7 @@ class RobotAgent:
             self._sent[:] = NEVER  # a new trial: nobody heard yet
             self._reported.clear()
         # The wall rule from our own position, tick by tick, as the ideal engine applies it.
-        leg = min(tick // self.s.search_leg_steps, len(self._table) - 1)
+        leg = min(tick // self._leg_steps, len(self._table) - 1)
         if leg != self._leg:
             self._leg = leg
             self._heading = float(self._table[leg])

@@ -59,8 +59,7 @@ def steady_heap(young: int = YOUNG_THRESHOLD) -> Iterator[None]:
     messages of a tick hold no reference cycles: reference counting frees them as before.
     Restored when the last mission of the process ends."""
     if _steady["depth"] == 0:
-        gc.collect()
-        gc.freeze()
+        gc.freeze()  # no collection first: that would cost the first tick ~0.3 s for little
         _steady["before"] = gc.get_threshold()
         gc.set_threshold(young, *_steady["before"][1:])
     _steady["depth"] += 1
