@@ -3,6 +3,11 @@
 The per-message fate (received by the radio, lost or not, its delay) is world.network.link_fate
 (and table_delay), the functions the ideal engine's known_neighbours calls; these kernels only
 apply them to the messages the agents actually sent, so both engines draw the same numbers.
+
+Who can reach whom comes as lists (CSR: offsets per robot into one array of ids, ascending):
+on the disc radio from cell lists (metrics.cells), so a tick costs O(n) and no n x n table is
+held; the soft radio lets every pair try, so its lists hold all pairs. The requests and sensed
+targets of a tick come back as lists per receiver in the same form.
 """
 
 from __future__ import annotations
