@@ -1,12 +1,6 @@
-"""Robot agents: one asyncio task per robot, several robots per process if wanted.
+"""Robot agents: the robots of one process, driven over one Zenoh session.
 
-A :class:`RobotAgent` is what one robot does in the paper's LDRT loop, and nothing more: it
-receives its pose and sensed targets, sends a request with its coordinates, answers the
-requests it hears with its coordinates and the ids of the targets it observes (A-CMOMMT's
-weights need them), and at its decision point computes its force with
-``swarm.control.control_force`` (the same compiled function the ideal engine calls, with
-neighbours and targets in ascending id order so the float sums match bit for bit) and sends
-it as a command. It never moves itself: the broker applies the dynamics.
+A :class:`RobotAgent` (runtime.robot) is what one robot does in the paper's LDRT loop.
 
 An :class:`AgentNode` is one process's Zenoh client session carrying one or more robots: it
 joins the broker (handshake in docs/protocol.md), hands each robot its share of every batch
@@ -19,7 +13,8 @@ out.
 
 Decision point: with the virtual clock the broker delivers exactly the responses heard at the
 decision point (on time, and with memory the late ones of earlier ticks), so a robot decides as
-soon as they are in; with the wall clock a robot decides on its own timer,
+soon as they are in (the node answers each batch in one pass over its robots); with the wall
+clock each robot is an asyncio task and decides on its own timer,
 ``decision_time / time_scale`` wall seconds after its sensing arrived, with whatever responses
 came by then (later ones of the same tick become memory for the next).
 """
@@ -34,21 +29,17 @@ from collections.abc import Callable
 from typing import Any
 
 import msgspec
-import numpy as np
 import zenoh
 
 from runtime import wire
 from runtime.broker.records import id_ranges
 from runtime.link import PROBE, BrokerLink, LinkError
+from runtime.robot import RobotAgent
 from runtime.transport import ALIVE, DATA, GONE, LINK_DOWN, LINK_UP, Inbox, Subscriptions, declare_reliable_publisher
-from swarm.control import control_force, control_params, search_heading_at_wall
-from swarm.memory import NEVER, memory_params, neighbour_estimates, remember_all
+from runtime.warmup import steady_heap
 from world.config import Scenario
-from world.search import search_headings
 
 LOST_CONTACT_S = 1.0  # a silence this long before a Failed(disconnected) was an outage
-_NO_ROWS = np.zeros((0, 2))
-_NO_MASK = np.zeros(0, dtype=np.bool_)
 
 
 _ANSWER = {wire.Sensing: wire.Requests, wire.RequestDelivery: wire.Responses,
@@ -69,96 +60,7 @@ class AgentError(RuntimeError):
         super().__init__(template if robots is None else template.format(robots=id_ranges(robots)))
 
 
-class RobotAgent:
-    """One robot's reactions to what the broker delivers (pure apart from its own state).
-
-    Its state is its memory of the other robots (swarm.memory): the last report heard from
-    each, with the tick it was sent, kept across ticks (and forgotten at a new trial).
-    """
-
-    def __init__(self, robot: int, scenario: Scenario) -> None:
-        self.robot = robot
-        self.s = scenario
-        self.params = control_params(scenario)
-        self.memory = memory_params(scenario)
-        self._trial: int | None = None
-        self._table = np.zeros(0)
-        self._leg = -1
-        self._heading = 0.0  # this leg's search heading, after the wall rule
-        self._sensing: wire.RobotSensing | None = None
-        self._tick = -1
-        n = scenario.robots
-        self._sent = np.full(n, NEVER, dtype=np.int64)  # tick of each robot's last report
-        self._pos = np.zeros((n, 2))
-        self._vel = np.zeros((n, 2))
-        self._est = np.zeros((n, 2))
-        self._mask = np.zeros(n, dtype=np.bool_)
-        # The targets each robot's last report said it observed (A-CMOMMT's weights), kept
-        # with that report: the same rows as _sent, _pos, _vel.
-        self._observed = np.zeros((n, scenario.targets), dtype=np.bool_)
-        self.decided = True
-
-    def on_sensing(self, trial: int, tick: int, sensing: wire.RobotSensing) -> wire.Request:
-        """A tick begins: remember pose and targets, broadcast a request with our coordinates."""
-        if trial != self._trial:
-            self._trial = trial
-            self._table = search_headings(self.s.seed, trial, self.robot, self.s.search_legs)
-            self._leg = -1
-            self._sent[:] = NEVER  # a new trial: nobody heard yet
-            self._observed[:] = False
-        # The wall rule from our own position, tick by tick, as the ideal engine applies it.
-        leg = min(tick // self.s.search_leg_steps, len(self._table) - 1)
-        if leg != self._leg:
-            self._leg = leg
-            self._heading = float(self._table[leg])
-        self._heading = float(search_heading_at_wall(self._heading, sensing.x, sensing.y, self.params))
-        self._sensing = sensing
-        self._tick = tick
-        self.decided = False
-        return wire.Request(robot=self.robot, x=sensing.x, y=sensing.y)
-
-    def on_requests(self, heard: wire.Heard) -> wire.Response:
-        """Answer every request heard, with our coordinates and velocity (LDRT: "respond their
-        current coordinates"; the velocity lets a listener extrapolate) and the targets we
-        observe (A-CMOMMT's weights)."""
-        sensing = self._sensing
-        return wire.Response(robot=self.robot, x=sensing.x, y=sensing.y, vx=sensing.vx,
-                             vy=sensing.vy, to=list(heard.senders), targets=sorted(sensing.target_ids))
-
-    def on_responses(self, heard: wire.HeardResponses) -> None:
-        """Keep the reports that arrived (fresher than what we hold). One that comes after our
-        decision (wall clock) is not wasted: it is memory for the next tick."""
-        if heard.senders:
-            for k, j in enumerate(heard.senders):  # the reports remember_all will keep
-                if heard.sent[k] > self._sent[j]:
-                    self._observed[j] = False
-                    self._observed[j, heard.targets[k]] = True
-            remember_all(self._sent, self._pos, self._vel, np.asarray(heard.senders, dtype=np.int64),
-                         np.asarray(heard.sent, dtype=np.int64), np.asarray(heard.x, dtype=np.float64),
-                         np.asarray(heard.y, dtype=np.float64), np.asarray(heard.vx, dtype=np.float64),
-                         np.asarray(heard.vy, dtype=np.float64))
-
-    def decide(self) -> wire.Command:
-        """The force from the neighbours our memory lets us use and the sensed targets
-        (eqs. 3-9), as a command."""
-        sensing = self._sensing
-        self.decided = True
-        neighbour_estimates(sensing.x, sensing.y, self._sent, self._pos, self._vel, self._tick,
-                            self.memory, self._est, self._mask)
-        if sensing.target_ids:
-            tgt = np.empty((len(sensing.target_ids), 2))
-            tgt[:, 0] = sensing.target_x
-            tgt[:, 1] = sensing.target_y
-            order = np.argsort(sensing.target_ids, kind="stable")  # ascending ids (normally already)
-            tgt = tgt[order]
-            tgt_mask = np.ones(len(order), dtype=np.bool_)
-        else:
-            tgt, tgt_mask = _NO_ROWS, _NO_MASK
-        # The neighbour rows' observed targets, in the columns of our target rows (ids ascending).
-        observed = self._observed[:, np.sort(np.asarray(sensing.target_ids, dtype=np.int64))]
-        fx, fy = control_force(np.array([sensing.x, sensing.y]), np.array([sensing.vx, sensing.vy]),
-                               self._est, self._mask, observed, tgt, tgt_mask, self._heading, self.params)
-        return wire.Command(robot=self.robot, fx=float(fx), fy=float(fy))
+__all__ = ["AgentError", "AgentNode", "RobotAgent", "warm_up"]
 
 
 class AgentNode:
@@ -217,15 +119,10 @@ class AgentNode:
             decision_delay = scenario.network.decision_time / self.welcome.time_scale
             queues = {r: asyncio.Queue() for r in self.robots}
             agents = {r: RobotAgent(r, scenario) for r in self.robots}
+            self._agents = agents
             try:
-                async with asyncio.TaskGroup() as group:
-                    robot_tasks = [group.create_task(self._drive(agents[r], queues[r], wall, decision_delay),
-                                                     name=f"robot-{r}") for r in self.robots]
-                    try:
-                        await self._dispatch(inbox, queues)
-                    finally:
-                        for task in robot_tasks:
-                            task.cancel()
+                with steady_heap():
+                    await self._drive_all(agents, queues, wall, decision_delay)
             except* (AgentError, LinkError) as errors:  # one clear error, not a group
                 raise _agent_error(errors.exceptions[0]) from None
             self._flush()
@@ -240,6 +137,21 @@ class AgentNode:
                 self._up.undeclare()
             except zenoh.ZError:
                 pass
+
+    async def _drive_all(self, agents: dict[int, RobotAgent], queues: dict[int, asyncio.Queue], wall: bool,
+                         decision_delay: float) -> None:
+        """Dispatch every batch to the robots until End (wall clock: a task per robot)."""
+        async with asyncio.TaskGroup() as group:
+            # Virtual clock: each batch is answered in one pass over its robots (they react at
+            # once, in the order the broker listed them); the wall clock needs a task per
+            # robot, for each robot's own decision timer.
+            robot_tasks = [group.create_task(self._drive(agents[r], queues[r], wall, decision_delay),
+                                             name=f"robot-{r}") for r in self.robots] if wall else []
+            try:
+                await self._dispatch(self._inbox, queues)
+            finally:
+                for task in robot_tasks:
+                    task.cancel()
 
     async def _join(self, inbox: Inbox, join_publisher: Any) -> None:
         """Send Join until Welcome (or Reject) comes; the first copy may race the broker."""
@@ -315,7 +227,9 @@ class AgentNode:
                         raise self._link.lost() from None
             msg = self._decode(item)
             t = type(msg)
-            if t is wire.Sensing or t is wire.RequestDelivery or t is wire.ResponseDelivery:
+            if (t is wire.Sensing or t is wire.RequestDelivery or t is wire.ResponseDelivery) and self._virtual:
+                self._answer_batch(t, msg)
+            elif t is wire.Sensing or t is wire.RequestDelivery or t is wire.ResponseDelivery:
                 entries = msg.robots
                 if t is wire.RequestDelivery:  # nothing heard, nothing to answer
                     entries = [e for e in entries if e.senders]
@@ -329,6 +243,30 @@ class AgentNode:
                 self.end_reason = msg.reason
                 return
             # Welcome repeated (we sent Join more than once), Reject for an impostor: ignore.
+
+    def _answer_batch(self, kind: type, msg: Any) -> None:
+        """Virtual clock: every addressed robot reacts to its entry of ``msg`` now; their
+        answers leave as one message (what _drive and send do robot by robot, in one pass)."""
+        trial, tick = msg.trial, msg.tick
+        agents = self._agents
+        answers = []
+        for entry in msg.robots:
+            agent = agents.get(entry.robot)
+            if agent is None:
+                self.invalid += 1
+                self.log(f"agent {self.node}: broker sent data for robot {entry.robot}, not ours")
+            elif kind is wire.Sensing:
+                answers.append(agent.on_sensing(trial, tick, entry))
+            elif (agent._trial, agent._tick) != (trial, tick):
+                continue  # a delivery for a tick this robot was not told of
+            elif kind is wire.RequestDelivery:
+                if entry.senders:  # nothing heard, nothing to answer
+                    answers.append(agent.on_requests(entry))
+            else:
+                agent.on_responses(entry)
+                answers.append(agent.decide())
+        if answers:
+            self._publish((_ANSWER[kind], trial, tick), answers)
 
     def _say_back(self, outage_since: float | None) -> None:
         if outage_since is not None and self._link.trouble_since is None:
