@@ -40,7 +40,7 @@ from pathlib import Path
 from world.config import PAPER_DENSITY, Scenario, scenario_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
-DEFAULT_OUT = ROOT / "bench" / "results" / "scaling.png"
+DEFAULT_OUT = ROOT / "figures" / "scaling.png"  # committed: BENCHMARKS.md shows it
 IDEAL_N = (6, 12, 30, 100, 300, 1000, 3000, 10000)
 NETWORKED_N = (6, 12, 24, 100, 300, 1000)
 # The targets set for the engines at this density, drawn as marks: (n, rate).
@@ -181,7 +181,7 @@ def main(argv: list[str] | None = None) -> int:
                    help="keep the points of an engine left out (--ideal or --networked with no N) "
                         "from the JSON already beside --out")
     p.add_argument("--out", type=Path, default=DEFAULT_OUT,
-                   help="the PNG (default bench/results/scaling.png); the JSON goes beside it")
+                   help="the PNG (default figures/scaling.png); the JSON goes beside it")
     args = p.parse_args(argv)
 
     import numba
