@@ -15,18 +15,7 @@ import numpy as np
 from numba import njit
 
 from metrics.cells import partners_within
-from world.network import (
-    LATE_REQUESTS,
-    LATE_RESPONSES,
-    LOST_REQUESTS,
-    LOST_RESPONSES,
-    REQUEST,
-    RESPONSE,
-    SENT_REQUESTS,
-    SENT_RESPONSES,
-    link_fate,
-    table_delay,
-)
+from world.network import SENT_REQUESTS, SENT_RESPONSES, request_fate, response_fate
 
 
 @njit(cache=True)
@@ -49,31 +38,16 @@ def heard_lists(pos, grid, bad, key, tick, p, table, counters):
             j = near[q]
             if j == i:
                 continue
-            counters[SENT_REQUESTS] += 1
             if p.perfect:  # nothing to draw (the paper's network)
+                counters[SENT_REQUESTS] += 1
                 counters[SENT_RESPONSES] += 1
                 heard[used] = j
                 used += 1
                 continue
-            delivered, delay_request = link_fate(pos, p.bursty and bad[i, j], key, tick, i, j, REQUEST, p)
-            if not delivered:
-                counters[LOST_REQUESTS] += 1
-                continue
-            if p.has_delay_table:
-                delay_request += table_delay(table, key, tick, i, j, REQUEST)
-            if delay_request > p.decision_time:
-                counters[LATE_REQUESTS] += 1
-            counters[SENT_RESPONSES] += 1
-            delivered, delay_response = link_fate(pos, p.bursty and bad[j, i], key, tick, j, i, RESPONSE, p)
-            if not delivered:
-                counters[LOST_RESPONSES] += 1
-                continue
-            if p.has_delay_table:
-                delay_response += table_delay(table, key, tick, j, i, RESPONSE)
-            if delay_request + delay_response <= p.decision_time:
+            delay = request_fate(pos, p.bursty and bad[i, j], key, tick, i, j, p, table, counters)
+            if delay < np.inf and response_fate(pos, p.bursty and bad[j, i], key, tick, j, i, delay, p,
+                                                table, counters) <= p.decision_time:
                 heard[used] = j
                 used += 1
-            else:
-                counters[LATE_RESPONSES] += 1
         out[i + 1] = used
     return out, heard[:used]

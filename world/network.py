@@ -157,8 +157,10 @@ def delay_table(scenario) -> np.ndarray:
 def table_delay(table, key, tick, sender, receiver, kind) -> float:
     """The delay table's share of one message's delay: its quantile at the message's own draw.
 
-    The callers of link_fate add it (when p.has_delay_table) themselves: an array passed
-    through the inlined link_fate costs reference counts on every message, table or not.
+    request_fate and response_fate add it (when p.has_delay_table), not link_fate: an array
+    passed through an inlined function costs reference counts on every message, table or not
+    (the two fates' arrays cost the lossy path 4-7 % against three inlined copies of their code,
+    the price of one copy).
     """
     table_kind = REQUEST_TABLE if kind == REQUEST else RESPONSE_TABLE
     return table_quantile(table, draw(key, tick, sender, receiver, table_kind))
@@ -238,6 +240,40 @@ def within_range(pos, i, j, r2) -> bool:
     return dx * dx + dy * dy <= r2
 
 
+@njit(cache=True, inline="always")
+def request_fate(pos, link_bad, key, tick, i, j, p, table, counters) -> float:
+    """Robot i's request to robot j (step 1 above), counted (sent; lost, or late if it reaches
+    j after the decision point): its delay in seconds after the tick start, inf if lost."""
+    counters[SENT_REQUESTS] += 1
+    delivered, delay = link_fate(pos, link_bad, key, tick, i, j, REQUEST, p)
+    if not delivered:
+        counters[LOST_REQUESTS] += 1
+        return np.inf
+    if p.has_delay_table:
+        delay += table_delay(table, key, tick, i, j, REQUEST)
+    if delay > p.decision_time:
+        counters[LATE_REQUESTS] += 1
+    return delay
+
+
+@njit(cache=True, inline="always")
+def response_fate(pos, link_bad, key, tick, j, i, request_delay, p, table, counters) -> float:
+    """Robot j's response to robot i's request that arrived ``request_delay`` s after the tick
+    start (steps 2-3 above), counted (sent; lost, or late if after i's decision point): its
+    arrival at i in seconds after the tick start, inf if lost."""
+    counters[SENT_RESPONSES] += 1
+    delivered, delay = link_fate(pos, link_bad, key, tick, j, i, RESPONSE, p)
+    if not delivered:
+        counters[LOST_RESPONSES] += 1
+        return np.inf
+    if p.has_delay_table:
+        delay += table_delay(table, key, tick, j, i, RESPONSE)
+    arrival = request_delay + delay
+    if arrival > p.decision_time:
+        counters[LATE_RESPONSES] += 1
+    return arrival
+
+
 @njit(cache=True)
 def known_neighbours(pos, bad, key, tick, p, table, known, arrival, counters) -> None:
     """known[i, j] = robot i learns robot j's position this tick (steps 1-3 above).
@@ -257,30 +293,13 @@ def known_neighbours(pos, bad, key, tick, p, table, known, arrival, counters) ->
             arrival[i, j] = np.inf
             if not in_reach(pos, i, j, p):
                 continue
-            counters[SENT_REQUESTS] += 1
             if p.perfect:  # nothing to draw (the paper's network): skip the calls
+                counters[SENT_REQUESTS] += 1
                 counters[SENT_RESPONSES] += 1
                 arrival[i, j] = 0.0
                 known[i, j] = True
                 continue
-            delivered, delay_request = link_fate(pos, bad[i, j], key, tick, i, j, REQUEST, p)
-            if not delivered:
-                counters[LOST_REQUESTS] += 1
-                continue
-            if p.has_delay_table:
-                delay_request += table_delay(table, key, tick, i, j, REQUEST)
-            if delay_request > p.decision_time:
-                counters[LATE_REQUESTS] += 1
-            counters[SENT_RESPONSES] += 1
-            delivered, delay_response = link_fate(pos, bad[j, i], key, tick, j, i, RESPONSE, p)
-            if not delivered:
-                counters[LOST_RESPONSES] += 1
-                continue
-            if p.has_delay_table:
-                delay_response += table_delay(table, key, tick, j, i, RESPONSE)
-            total = delay_request + delay_response
-            arrival[i, j] = total
-            on_time = total <= p.decision_time
-            if not on_time:
-                counters[LATE_RESPONSES] += 1
-            known[i, j] = on_time
+            delay = request_fate(pos, bad[i, j], key, tick, i, j, p, table, counters)
+            if delay < np.inf:
+                arrival[i, j] = response_fate(pos, bad[j, i], key, tick, j, i, delay, p, table, counters)
+                known[i, j] = arrival[i, j] <= p.decision_time

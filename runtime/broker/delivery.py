@@ -1,8 +1,9 @@
 """The broker's delivery decisions, compiled: which request and response reaches whom, when.
 
-The per-message fate (received by the radio, lost or not, its delay) is world.network.link_fate
-(and table_delay), the functions the ideal engine's known_neighbours calls; these kernels only
-apply them to the messages the agents actually sent, so both engines draw the same numbers.
+The fate of each request and response (received by the radio, lost or not, its delay, and how it
+is counted) is world.network.request_fate and response_fate, the functions the ideal engine's
+known_neighbours calls; these kernels only apply them to the messages the agents actually sent,
+so both engines draw the same numbers.
 
 Who can reach whom comes as lists (CSR: offsets per robot into one array of ids, ascending):
 on the disc radio from cell lists (metrics.cells), so a tick costs O(n) and no n x n table is
@@ -24,21 +25,13 @@ from world.config import Scenario
 from world.engine import initial_world
 from world.inflight import empty_history, empty_queue, hold_late, record_state, release_due
 from world.network import (
-    LATE_REQUESTS,
-    LATE_RESPONSES,
-    LOST_REQUESTS,
-    LOST_RESPONSES,
-    REQUEST,
-    RESPONSE,
-    SENT_REQUESTS,
-    SENT_RESPONSES,
     SOFT,
     advance_links,
     command_lost,
     delay_table,
-    link_fate,
     network_params,
-    table_delay,
+    request_fate,
+    response_fate,
 )
 from world.targets import move_targets
 
@@ -93,15 +86,9 @@ def request_lists(pos, near_offsets, near, is_sender, alive, bad, key, tick, p, 
                 if i == j or not is_sender[i]:
                     continue
                 reached += 1
-                counters[SENT_REQUESTS] += 1
-                ok, d = link_fate(pos, bad[i, j] if p.bursty else False, key, tick, i, j, REQUEST, p)
-                if not ok:
-                    counters[LOST_REQUESTS] += 1
+                d = request_fate(pos, bad[i, j] if p.bursty else False, key, tick, i, j, p, table, counters)
+                if d == np.inf:
                     continue
-                if p.has_delay_table:
-                    d += table_delay(table, key, tick, i, j, REQUEST)
-                if d > p.decision_time:
-                    counters[LATE_REQUESTS] += 1
                 sender[used] = i
                 delay[used] = d
                 used += 1
@@ -158,21 +145,9 @@ def response_fates(pos, responders, requesters, bad, key, tick, p, table, reques
     for k in range(responders.shape[0]):
         j = responders[k]
         i = requesters[k]
-        on_time[k] = False
-        arrival[k] = np.inf
-        counters[SENT_RESPONSES] += 1
-        ok, d = link_fate(pos, bad[j, i] if p.bursty else False, key, tick, j, i, RESPONSE, p)
-        if not ok:
-            counters[LOST_RESPONSES] += 1
-            continue
-        if p.has_delay_table:
-            d += table_delay(table, key, tick, j, i, RESPONSE)
-        t = request_delay[k] + d
-        arrival[k] = t
-        if t <= p.decision_time:
-            on_time[k] = True
-        else:
-            counters[LATE_RESPONSES] += 1
+        arrival[k] = response_fate(pos, bad[j, i] if p.bursty else False, key, tick, j, i, request_delay[k],
+                                   p, table, counters)
+        on_time[k] = arrival[k] <= p.decision_time
 
 
 @njit(cache=True)
