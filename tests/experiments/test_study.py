@@ -104,15 +104,18 @@ def test_study_writes_study_md_and_figures_from_nothing_and_resumes(tmp_path):
                        "study_latency_memory_n6.png", "study_ldrt_minus_apf.png", "study_loss.png",
                        "study_radio.png"]
     study = load_study(out)
-    assert sum(len(s.configs) for s in study.sets.values()) == 556
+    sweeps = load_study_sweeps(trials=2)
+    planned = sum(len(s.configurations) for s in sweeps)  # 680
+    distinct = len({c.id for s in sweeps for c in s.configurations})  # 656: some shared between sets
+    assert sum(len(s.configs) for s in study.sets.values()) == planned
     loss = json.loads((out / "study-loss" / "summary.json").read_text())
     entry = next(e for e in loss["configurations"] if e["point"]["network.loss"] == 0.0)
     assert entry["estimates"]["known"]["mean"] == entry["estimates"]["in_range"]["mean"]  # perfect network
     assert entry["coverage"]["mean"] is None  # not computed by the study
     assert main(args) == 0  # everything is already there
     first, again = json.loads((out / "study-compute.json").read_text())["runs"]
-    assert first["computed"] == 536 and first["already_done"] == 0  # 20 shared between sets
-    assert again["computed"] == 0 and again["already_done"] == 556
+    assert first["computed"] == distinct < planned and first["already_done"] == 0
+    assert again["computed"] == 0 and again["already_done"] == planned
 
 
 def test_bad_study_flags_get_one_line_and_exit_2(tmp_path):
