@@ -42,6 +42,15 @@ def _grid(rows: int, cols: int, width: float = 5.2, height: float = 3.8):
     return fig, axes
 
 
+def _label(ax, title: str, xlabel: str, ylabel: str) -> None:
+    """A panel's title, axis labels, grid and legend, alike in every study figure."""
+    ax.set_title(title, fontsize=9)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+
+
 def loss_curves(study: Study, path: Path) -> Path:
     """Observation against independent loss, per strategy, with 95% CI bands."""
     fig, axes = _grid(2, 2)
@@ -51,11 +60,7 @@ def loss_curves(study: Study, path: Path) -> Path:
             for k, strategy in enumerate(study.strategies("study-loss")):
                 values = [study.level("study-loss", strategy, point(n, gains, network__loss=p)) for p in LOSSES]
                 _band(ax, LOSSES, values, strategy_colour(strategy, k), name(strategy))
-            ax.set_title(f"n = m = {n}, {GAIN_LABELS[gains]}", fontsize=9)
-            ax.set_xlabel("message loss probability p")
-            ax.set_ylabel("average observation (%)")
-            ax.grid(True, alpha=0.3)
-            ax.legend(fontsize=8)
+            _label(ax, f"n = m = {n}, {GAIN_LABELS[gains]}", "message loss probability p", "average observation (%)")
     fig.tight_layout()
     return _write(fig, path)
 
@@ -70,11 +75,8 @@ def loss_difference(study: Study, path: Path) -> Path:
                                        ("study-loss", "apf", point(n, gains, network__loss=p))) for p in LOSSES]
             _band(ax, LOSSES, values, colour, f"n = m = {n}")
         ax.axhline(0.0, color="black", lw=0.8)
-        ax.set_title(f"LDRT - APF (paired), {GAIN_LABELS[gains]}", fontsize=9)
-        ax.set_xlabel("message loss probability p")
-        ax.set_ylabel("observation difference (pp)")
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=8)
+        _label(ax, f"LDRT - APF (paired), {GAIN_LABELS[gains]}", "message loss probability p",
+               "observation difference (pp)")
     fig.tight_layout()
     return _write(fig, path)
 
