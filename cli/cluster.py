@@ -10,6 +10,8 @@ docs/cluster.md: running a sweep on a cluster.
 from __future__ import annotations
 
 import argparse
+import os
+import sys
 from dataclasses import dataclass
 
 from cli.parsing import fail
@@ -41,6 +43,16 @@ class Cluster:
     workers: int
     smallest_memory: int  # bytes: the lowest memory limit of a worker (0: none known)
     numba_threads: int  # the most numba threads a worker runs a configuration's trials on
+
+
+def local_jobs(args: argparse.Namespace, prog: str) -> int | None:
+    """The local worker processes of ``--jobs`` (default: the cores); None, with one error line
+    on stderr, when ``--jobs`` is given with ``--scheduler`` (the cluster's workers compute)."""
+    if args.scheduler is not None and args.jobs is not None:
+        sys.stderr.write(f"{prog}: error: --jobs and --scheduler cannot be combined: with --scheduler "
+                         "the cluster's workers compute (start more with `dask worker`)\n")
+        return None
+    return args.jobs or os.cpu_count() or 1
 
 
 def probe_cluster(address: str, prog: str) -> Cluster:

@@ -23,7 +23,7 @@ import sys
 import time
 from pathlib import Path
 
-from cli.cluster import add_scheduler_flag, probe_cluster
+from cli.cluster import add_scheduler_flag, local_jobs, probe_cluster
 from cli.parsing import OneLineParser, add_version, folder, memory_limits, stop_on_sigterm
 from experiments.pools import PoolError
 from experiments.reproduce import (
@@ -138,11 +138,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     trials = args.trials if args.trials is not None else (QUICK_TRIALS if args.quick else None)
     out, figures, report_path = output_paths(args)
-    if args.scheduler is not None and args.jobs is not None:
-        sys.stderr.write("launch.py reproduce: error: --jobs and --scheduler cannot be combined: with "
-                         "--scheduler the cluster's workers compute (start more with `dask worker`)\n")
+    jobs = local_jobs(args, "launch.py reproduce")
+    if jobs is None:
         return 2
-    jobs = args.jobs or os.cpu_count() or 1
     try:
         sweeps = load_sweeps(files, trials)
         if args.scheduler is None:

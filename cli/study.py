@@ -12,11 +12,10 @@ interrupted (rerun the same command to resume).
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 
-from cli.cluster import add_scheduler_flag, probe_cluster
+from cli.cluster import add_scheduler_flag, local_jobs, probe_cluster
 from cli.parsing import OneLineParser
 from cli.reproduce import _positive_int
 from experiments.study.sets import QUICK_TRIALS, STUDY_SETS, load_study_sweeps
@@ -61,11 +60,9 @@ def main(argv: list[str] | None = None) -> int:
     figures = args.figures or (out / "figures" if args.quick else Path("figures"))
     report = args.report or (out / "STUDY.md" if args.quick else Path("STUDY.md"))
     command = " ".join(["python launch.py study", *argv])
-    if args.scheduler is not None and args.jobs is not None:
-        sys.stderr.write("launch.py study: error: --jobs and --scheduler cannot be combined: with --scheduler "
-                         "the cluster's workers compute (start more with `dask worker`)\n")
+    jobs = local_jobs(args, "launch.py study")
+    if jobs is None:
         return 2
-    jobs = args.jobs or os.cpu_count() or 1
     from experiments.pools import PoolError
     from experiments.study import run_study, run_wall_section
 
