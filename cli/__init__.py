@@ -1,8 +1,8 @@
 """The command line, the only layer that parses arguments: flags -> typed settings -> libraries.
 
 ``launch.py`` calls :func:`main`. The default command is a mission (cli.mission); the others
-are ``agent``, ``broker``, ``reproduce``, ``schema``, ``study`` and ``view``, one module each. Nothing below this
-layer imports it.
+are ``agent``, ``broker``, ``compare``, ``reproduce``, ``schema``, ``study`` and ``view``, one
+module each. Nothing below this layer imports it.
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "broker": ("cli.broker", "run the world broker for agents that connect to it"),
     "agent": ("cli.agent", "run robot agents that join a broker"),
     "schema": ("cli.schema", "print the JSON Schema of the broker/agent wire messages"),
+    "compare": ("cli.compare", "run one scenario under several settings on the same seeds: paired differences"),
     "reproduce": ("cli.reproduce", "run the paper's experiment sets, figures and REPRODUCTION.md"),
     "study": ("cli.study", "run the network study (loss, latency, memory, radio, real network) and STUDY.md"),
     "view": ("cli.view", "serve a web page showing a running mission live"),

@@ -68,12 +68,24 @@ def wall_clock_warning(summary: dict[str, Any]) -> str | None:
             "the virtual clock's")
 
 
+def late_note_of(summary: dict[str, Any]) -> str | None:
+    """The line of experiments.compare.late_note for a mission's summary (or None)."""
+    from experiments.compare import late_note
+
+    c = summary.get("configuration") or {}
+    return late_note(summary.get("messages") or {}, int(c.get("memory", 0)),
+                     float((c.get("network") or {}).get("decision_time", 0.5)))
+
+
 def print_summary(summary: dict[str, Any], as_json: bool, human: TextIO | None = None) -> None:
     """The human lines (on stderr with --json), then with --json the summary alone on stdout."""
     out = human or (sys.stderr if as_json else sys.stdout)
     lines = metrics_lines(summary)
     if summary.get("messages"):
         lines += message_lines(summary["messages"])
+        note = late_note_of(summary)
+        if note:
+            lines.append(note)
     if summary.get("status", "complete") != "complete":
         why = summary.get("error") or summary.get("status_reason")
         lines.append(f"status: {summary['status']}" + (f" ({why})" if why else ""))
