@@ -133,3 +133,16 @@ def test_a_mission_says_when_every_response_was_late(tmp_path):
     assert done.returncode == 0, done.stderr
     assert "every response arrived after the decision point (0.5 s): with memory 0 this is loss 1" \
         in done.stdout
+
+
+@pytest.mark.timeout(300)
+def test_the_readme_example_is_what_the_command_prints(tmp_path):
+    import re
+
+    readme = (ROOT / "README.md").read_text()
+    found = re.search(r"`launch.py (compare [^`]+ --out /tmp/compare)`\nprints .*?```\n(.*?)```", readme, re.S)
+    assert found, "README: the compare example and its output block"
+    args = found[1].replace("/tmp/compare", str(tmp_path / "compare")).split()
+    done = launch(*args)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.replace(str(tmp_path / "compare"), "/tmp/compare") == found[2]
