@@ -142,7 +142,7 @@ def main(argv: list[str]) -> int:
                   file=sys.stderr, flush=True)
         return 130
     if not args.events:
-        print_summary(summary, as_json=args.json)
+        print_summary(summary, as_json=args.json, animation=animation)
     if summary["status"] == "failed":
         if not args.events:  # with --events the supervising launch.py says it
             print(f"launch.py broker: error: the run failed: {summary['status_reason']} (results in "

@@ -315,7 +315,10 @@ def report_lines(result: dict[str, Any], out: Path | None) -> list[str]:
         if r["note"]:
             lines.append(f"  {k + 1}: {r['note']}")
     if out is not None:
-        lines.append(f"results in {out}")
+        first = next((r["out"] for r in rows if r["out"]), None)
+        lines += [f"results in {out}",
+                  f"  files {PLAN_FILE}, comparison.json and a run folder per setting"
+                  + (f" ({Path(first).name}, ...)" if first else "")]
     return lines
 
 

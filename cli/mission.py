@@ -312,7 +312,7 @@ def run_mission(argv: list[str]) -> int:
 
     async def show_summary(summary: dict) -> None:
         nonlocal printed
-        print_summary(summary, as_json=args.json)
+        print_summary(summary, as_json=args.json, animation=animation)
         printed = True
         if args.view is not None and sys.stdin.isatty() and sys.stdout.isatty():
             sys.stderr.write(f"the live view at {summary['view_url']} keeps the final state; "
@@ -352,7 +352,7 @@ def run_mission(argv: list[str]) -> int:
                          f"{exc.strerror or exc}{f' ({exc.filename})' if exc.filename else ''}\n")
         return 1
     if not printed:
-        print_summary(summary, as_json=args.json)
+        print_summary(summary, as_json=args.json, animation=animation)
     return 0
 
 

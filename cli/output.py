@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import sys
+from pathlib import Path
 from typing import Any, TextIO
 
 # What the two numbers are, printed beside them (eqs. 1-2 of the paper, metrics/).
@@ -77,8 +78,21 @@ def late_note_of(summary: dict[str, Any]) -> str | None:
                      float((c.get("network") or {}).get("decision_time", 0.5)))
 
 
-def print_summary(summary: dict[str, Any], as_json: bool, human: TextIO | None = None) -> None:
-    """The human lines (on stderr with --json), then with --json the summary alone on stdout."""
+def written_lines(out: str, animation: Path | None = None) -> list[str]:
+    """Where every file the run wrote is: the folder and the run files in it, the animation."""
+    from experiments.results import RUN_FILES
+
+    names = [name for name in RUN_FILES if (Path(out) / name).is_file()]
+    lines = [f"results in {out}"] + ([f"  files {', '.join(names)}"] if names else [])
+    if animation is not None and Path(animation).is_file():
+        lines.append(f"animation in {animation}")
+    return lines
+
+
+def print_summary(summary: dict[str, Any], as_json: bool, human: TextIO | None = None,
+                  animation: Path | None = None) -> None:
+    """The human lines (on stderr with --json), then with --json the summary alone on stdout;
+    ``animation``: the file --animate wrote, named with the run folder's files."""
     out = human or (sys.stderr if as_json else sys.stdout)
     lines = metrics_lines(summary)
     if summary.get("messages"):
@@ -89,7 +103,7 @@ def print_summary(summary: dict[str, Any], as_json: bool, human: TextIO | None =
     if summary.get("status", "complete") != "complete":
         why = summary.get("error") or summary.get("status_reason")
         lines.append(f"status: {summary['status']}" + (f" ({why})" if why else ""))
-    lines.append(f"results in {summary['out']}")
+    lines += written_lines(summary["out"], animation)
     print("\n".join(lines), file=out, flush=True)
     warning = wall_clock_warning(summary)
     if warning:

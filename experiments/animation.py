@@ -24,11 +24,14 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
 from PIL import Image
 
+from experiments.titles import network_settings
 from metrics.observation import observed_fraction
 
 FORMATS = {".gif": "GIF through Pillow", ".mp4": "MP4 through ffmpeg (must be on PATH)"}
 TRAIL_TICKS = 10  # how many past target positions a trail shows
 DEFAULT_FPS = 10
+FIGURE_INCHES = (6.0, 6.6)  # with DPI: frames of 600 x 660 px, every title line inside
+DPI = 100
 
 
 # The colours a frame uses; the GIF palette holds each blended with white in a few steps
@@ -112,9 +115,10 @@ def _link_segments(pos: np.ndarray, mask: np.ndarray) -> np.ndarray:
 
 
 def render(film: Film, path: Path, *, ticks: int | None = None, fps: int = DEFAULT_FPS,
-           dpi: int = 80, comment: str = "") -> Path:
+           dpi: int = DPI, comment: str = "") -> Path:
     """Write the first ``ticks`` ticks (all by default) of ``film`` to ``path`` (.gif or .mp4);
-    a GIF carries ``comment`` (see :func:`gif_comment`)."""
+    a GIF carries ``comment`` (see :func:`gif_comment`). At the default ``dpi`` a frame is
+    FIGURE_INCHES x DPI: 600 x 660 px."""
     path = Path(path)
     suffix = check_path(path)
     count = film.ticks if ticks is None else max(1, min(int(ticks), film.ticks))
@@ -141,9 +145,12 @@ def _stage(film: Film):
     observation = running_observation(film)
     size = film.arena_size
     n = film.robot_positions.shape[1]
-    fig = Figure(figsize=(4.6, 4.95))
+    fig = Figure(figsize=FIGURE_INCHES)
     FigureCanvasAgg(fig)
-    fig.subplots_adjust(left=0.02, right=0.98, bottom=0.04, top=0.9)
+    title_lines = film.title.splitlines() or [""]
+    line = 0.03  # of the figure's height per line of 8 pt text, with spacing
+    caption_y = 0.985 - line * (len(title_lines) + 0.5)
+    fig.subplots_adjust(left=0.02, right=0.98, bottom=0.04, top=caption_y - 0.6 * line)
     ax = fig.add_subplot()
     ax.set_xlim(-0.02 * size, 1.02 * size)
     ax.set_ylim(-0.02 * size, 1.02 * size)
@@ -161,10 +168,11 @@ def _stage(film: Film):
     tracking = ax.scatter([], [], s=28, color="red", marker="o", zorder=5)
     searching = ax.scatter([], [], s=28, facecolors="white", edgecolors="red", marker="o", zorder=5)
     failed = ax.scatter([], [], s=36, color="black", marker="x", zorder=5)
-    fig.text(0.5, 0.965, film.title, ha="center", va="center", fontsize=8)
-    caption = fig.text(0.5, 0.925, "", ha="center", va="center", fontsize=8)
+    for k, text in enumerate(title_lines):
+        fig.text(0.5, 0.985 - line * (k + 0.5), text, ha="center", va="center", fontsize=8)
+    caption = fig.text(0.5, caption_y, "", ha="center", va="center", fontsize=8)
     fig.text(0.5, 0.012, "filled: tracking   hollow: searching   x: failed   "
-             "gray line: heard   red dots: lost or late", ha="center", va="bottom", fontsize=6,
+             "gray line: heard   red dots: lost or late", ha="center", va="bottom", fontsize=7,
              color="0.3")
     r2 = film.sensing_radius ** 2
 
@@ -212,10 +220,9 @@ def film_of_run(s, trial: int, robot_positions: np.ndarray, target_positions: np
 
 
 def animation_title(s, engine: str) -> str:
-    """One line naming what the film shows."""
-    loss = s.network.loss if s.network.burst is None else "bursty"
-    return (f"{s.strategy.upper()} ({engine}): {s.robots} robots, {s.targets} targets, sr {s.sensing_radius:g} m, "
-            f"cr {s.comm_radius:g} m, loss {loss}, seed {s.seed}, trial 0")
+    """Two lines naming what the film shows: the mission, then its network."""
+    return (f"{s.strategy.upper()} ({engine}): {s.robots} robots, {s.targets} targets, "
+            f"sr {s.sensing_radius:g} m, seed {s.seed}, trial 0\n{network_settings(s)}")
 
 
 def gif_comment(path: Path) -> str:

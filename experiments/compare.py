@@ -218,10 +218,9 @@ def late_note(messages: dict[str, int], memory: int, decision_time: float) -> st
     if not messages.get("requests_in_range", 0) or heard <= 0 or late < heard:
         return None
     if memory == 0:
-        meaning = "with memory 0 this is loss 1 (no robot ever uses a neighbour's report)"
+        meaning = "with memory 0 this is loss 1"
     else:
-        meaning = (f"robots act only on reports kept in memory (at most {memory} "
-                   f"tick{'s' if memory != 1 else ''} old)")
+        meaning = f"robots use only reports kept in memory (<= {memory} tick{'s' if memory != 1 else ''} old)"
     return f"every response arrived after the decision point ({decision_time:g} s): {meaning}"
 
 

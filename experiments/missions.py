@@ -25,6 +25,7 @@ from typing import Any
 from tqdm import tqdm
 
 from experiments.results import COMPLETE, DEGRADED, FAILED, ResultWriter
+from experiments.titles import network_settings
 from runtime import wire
 from runtime.broker import DEFAULT_DEADLINE_S, OUTCOME_COLUMNS, STAT_NAMES, Broker, id_ranges, save_records
 from runtime.transport import open_session, router_config
@@ -69,11 +70,11 @@ def ideal_memory_need(s: Scenario) -> dict[str, int]:
 
 
 def snapshot_title(s: Scenario, upto: int, trial: int = 0, engine: str = "") -> str:
-    """Two lines that fit the picture: what, when; then the scenario."""
+    """Three lines that fit the picture: what, when; the scenario; its network."""
     when = f"after {upto * s.dt:g} s" if upto < s.steps else f"whole mission ({s.duration:g} s)"
     return (f"{s.strategy.upper()} {when}{f' ({engine})' if engine else ''}\n"
             f"{s.robots} robots, {s.targets} targets, sr = {s.sensing_radius:g} m, "
-            f"seed {s.seed}, trial {trial}")
+            f"seed {s.seed}, trial {trial}\n{network_settings(s)}")
 
 
 def snapshot(s: Scenario, path: Path, trial: int = 0, upto: int | None = None) -> Path:

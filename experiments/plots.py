@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Rectangle
 
 # One colour per strategy across every figure, so LDRT/APF/SN read the same everywhere.
@@ -107,7 +108,7 @@ def snapshot_figure(robot_positions, target_positions, sensing_radius: float, ar
     targets = targets[: upto + 1]
 
     fig = Figure(figsize=(6.0, 6.4))
-    fig.subplots_adjust(left=0.11, right=0.96, bottom=0.08, top=0.88 if "\n" in title else 0.92)
+    fig.subplots_adjust(left=0.11, right=0.96, bottom=0.08, top=0.92 - 0.035 * title.count("\n"))
     ax = fig.add_subplot()
     ax.add_patch(Rectangle((0, 0), arena_size, arena_size, fill=False, edgecolor="black", lw=1))
     for i in range(robots.shape[1]):
@@ -133,7 +134,8 @@ def snapshot_figure(robot_positions, target_positions, sensing_radius: float, ar
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     if title:
-        ax.set_title(title, fontsize=10 if "\n" in title or len(title) > 60 else 12)
+        longest = max(len(line) for line in title.splitlines())
+        ax.set_title(title, fontsize=9 if longest > 66 else 10 if "\n" in title or longest > 60 else 12)
     ax.legend(loc="upper right", fontsize=7, framealpha=0.8)
     return fig
 
@@ -220,6 +222,27 @@ def plot_curves(
     return _save(fig, path)
 
 
+# Differences in every map: positive (the first strategy, e.g. LDRT, ahead) blue, negative red,
+# limits symmetric about 0; the network study's maps use the same.
+DIFFERENCE_CMAP = "RdBu"
+DARK_LUMINANCE = 0.45  # a cell darker than this gets a white label, a lighter one black
+
+
+def relative_luminance(rgba) -> float:
+    """WCAG relative luminance (0 black, 1 white) of an sRGB(A) colour with channels in 0-1."""
+    def linear(c: float) -> float:
+        return c / 12.92 if c <= 0.04045 else ((c + 0.055) / 1.055) ** 2.4
+
+    r, g, b = (linear(float(c)) for c in rgba[:3])
+    return 0.2126 * r + 0.7152 * g + 0.0722 * b
+
+
+def label_colour(rgba) -> str:
+    """The colour a number printed on a cell of colour ``rgba`` is readable in: black on light
+    cells (yellow), white on dark ones (dark blue)."""
+    return "white" if relative_luminance(rgba) < DARK_LUMINANCE else "black"
+
+
 def _log_ticks(values: Sequence[float]) -> list[str]:
     return [f"{v:g}" for v in values]
 
@@ -238,10 +261,12 @@ def plot_gain_maps(
     panels: [{"title": str, "values": float[len(alphas), len(betas)], "kind": "level" |
     "difference", "significant": bool[...] (differences only; cells whose 95% CI includes 0
     are dotted)}]. Level panels share one colour scale; differences use a diverging scale
-    centred on 0 (red: the first strategy ahead). boundary: values whose 0 contour (the sign
-    boundary) is drawn as a black line on every panel. markers: {label: (alpha, beta, style)}
-    with matplotlib marker styles, drawn where the grid holds those values. The gain values
-    sit at equal spacing (the grid is logarithmic). Returns the path written.
+    symmetric about 0 (DIFFERENCE_CMAP: blue, the first strategy ahead; red, behind). Each
+    cell's value is printed in black or white by the cell's luminance (:func:`label_colour`).
+    boundary: values whose 0 contour (the sign boundary) is drawn as a black line on every
+    panel. markers: {label: (alpha, beta, style)} with matplotlib marker styles, drawn small
+    in the upper-left corner of the cell holding those values, clear of its number. The gain
+    values sit at equal spacing (the grid is logarithmic). Returns the path written.
     """
     alphas = [float(a) for a in alphas]
     betas = [float(b) for b in betas]
@@ -265,7 +290,7 @@ def plot_gain_maps(
                               aspect="auto")
         else:
             span = float(np.nanmax(np.abs(values))) or 1.0
-            image = ax.imshow(values, origin="lower", cmap="RdBu_r", vmin=-span, vmax=span,
+            image = ax.imshow(values, origin="lower", cmap=DIFFERENCE_CMAP, vmin=-span, vmax=span,
                               aspect="auto")
             significant = panel.get("significant")
             if significant is not None:
@@ -275,16 +300,17 @@ def plot_gain_maps(
         for (i, j), v in np.ndenumerate(values):
             if np.isfinite(v):
                 ax.text(j, i, f"{v:.0f}" if panel["kind"] == "level" else f"{v:+.0f}",
-                        ha="center", va="center", fontsize=6, color="white" if panel["kind"] == "level"
-                        else "black", zorder=2)
+                        ha="center", va="center", fontsize=7,
+                        color=label_colour(image.cmap(image.norm(v))), zorder=2)
         if boundary is not None and np.nanmin(boundary) < 0 < np.nanmax(boundary):
             ax.contour(np.arange(len(betas)), np.arange(len(alphas)), boundary, levels=[0.0],
                        colors="black", linewidths=1.4, zorder=4)
-        for label, (a, b, style) in (markers or {}).items():
+        for a, b, style in (markers or {}).values():
             if a in alphas and b in betas:
-                ax.scatter([betas.index(b)], [alphas.index(a)], marker=style, s=90,
-                           facecolors="none", edgecolors="black", linewidths=1.3, zorder=5,
-                           label=label)
+                i, j = alphas.index(a), betas.index(b)
+                edge = label_colour(image.cmap(image.norm(values[i, j]))) if np.isfinite(values[i, j]) else "black"
+                ax.scatter([j - 0.3], [i + 0.28], marker=style, s=26, facecolors="none",
+                           edgecolors=edge, linewidths=1.0, zorder=5)
         ax.set_xticks(range(len(betas)), _log_ticks(betas), fontsize=7)
         ax.set_yticks(range(len(alphas)), _log_ticks(alphas), fontsize=7)
         ax.set_xlabel("beta (repulsion, eq. 8)")
@@ -292,6 +318,11 @@ def plot_gain_maps(
         ax.set_title(panel["title"], fontsize=9)
         fig.colorbar(image, ax=ax, fraction=0.046, pad=0.03)
     handles, labels = axes[-1].get_legend_handles_labels()
+    for label, (a, b, style) in (markers or {}).items():  # in black, whatever cell they sit on
+        if a in alphas and b in betas:
+            handles.append(Line2D([], [], marker=style, linestyle="none", markersize=7,
+                                  markerfacecolor="none", markeredgecolor="black"))
+            labels.append(label)
     if handles:
         fig.legend(handles, labels, loc="lower center", ncol=len(handles), fontsize=7,
                    frameon=False)

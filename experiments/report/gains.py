@@ -96,7 +96,8 @@ def gains_figures(s: SetResults, figures: Path, held: dict[str, Heldout]) -> lis
             for other in order[1:]:
                 mean, half = diff_matrix(s, first, other, n, metric)
                 boundary = mean if boundary is None else boundary
-                panels.append({"title": f"{strategy_name(first)} − {strategy_name(other)} (pp, paired); line: 0",
+                panels.append({"title": f"{strategy_name(first)} − {strategy_name(other)} (pp, paired; blue: "
+                                        f"{strategy_name(first)} ahead); line: 0",
                                "kind": "difference", "values": mean,
                                "significant": np.abs(mean) > half})
             title = (f"The gains map: {metric} at n = m = {n:g}, "

@@ -41,6 +41,8 @@ from experiments.report.sections import (
     sr_inference,
 )
 from experiments.runner import engine_fingerprint
+from experiments.titles import network_settings
+from world.config import scenario_from_dict
 
 SHORT = {"comparison": "comparisons of LDRT with APF", "level": "levels", "trend": "trends",
          "circular": "circular SN levels (no evidence)"}
@@ -54,7 +56,6 @@ def _animations(sweep, s: SetResults, plot, figures: Path) -> list[Path]:
     ticks shown.
     """
     import experiments.animation as animation
-    from world.config import scenario_from_dict
 
     code = Path(animation.__file__).read_bytes()
     written = []
@@ -63,7 +64,9 @@ def _animations(sweep, s: SetResults, plot, figures: Path) -> list[Path]:
         tracks = s.folder / "tracks" / f"{c.id}.npz" if c else None
         if tracks is None or not tracks.exists():
             continue
-        title = plot.title.replace("{strategy}", STRATEGY_NAMES.get(strategy, strategy))
+        scenario = scenario_from_dict(c.scenario)
+        title = (plot.title.replace("{strategy}", STRATEGY_NAMES.get(strategy, strategy))
+                 + "\n" + network_settings(scenario))
         path = figures / plot.file.replace("{strategy}", strategy)
         key = "ldrt-animation " + hashlib.sha256(
             tracks.read_bytes() + code + f"{title}|{plot.upto}".encode()).hexdigest()[:16]
@@ -73,8 +76,8 @@ def _animations(sweep, s: SetResults, plot, figures: Path) -> list[Path]:
         with np.load(tracks) as data:
             robots = data["robot_positions"][0]
             targets = data["target_positions"][0]
-        film = animation.film_of_run(scenario_from_dict(c.scenario), 0, robots, targets, title=title)
-        written.append(animation.render(film, path, ticks=plot.upto, dpi=64, comment=key))
+        film = animation.film_of_run(scenario, 0, robots, targets, title=title)
+        written.append(animation.render(film, path, ticks=plot.upto, comment=key))
     return written
 
 
@@ -104,7 +107,8 @@ def write_figures(sweeps, results: dict[str, SetResults], figures: Path) -> list
                     written.append(plot_snapshot(
                         figures / plot.file.replace("{strategy}", strategy), robots, targets,
                         c.scenario["sensing_radius"], c.scenario["arena_size"],
-                        title=plot.title.replace("{strategy}", name), upto=upto))
+                        title=plot.title.replace("{strategy}", name) + "\n"
+                        + network_settings(scenario_from_dict(c.scenario)), upto=upto))
                 continue
             series, x_common = {}, None
             for strategy in sweep.strategies:

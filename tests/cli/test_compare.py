@@ -120,9 +120,8 @@ def test_delivery_shares_and_the_late_line():
     assert delivery_shares(counters) == {"on_time": 0.0, "late": 0.64, "lost": 0.36}
     s = Scenario()
     assert all_late_note(counters, s) == ("every response arrived after the decision point (0.5 s): "
-                                          "with memory 0 this is loss 1 (no robot ever uses a "
-                                          "neighbour's report)")
-    assert "memory (at most 3 ticks old)" in all_late_note(counters, scenario_from_dict({"memory": 3}))
+                                          "with memory 0 this is loss 1")
+    assert "reports kept in memory (<= 3 ticks old)" in all_late_note(counters, scenario_from_dict({"memory": 3}))
     assert all_late_note({**counters, "responses_late": 63}, s) is None  # one was on time
     assert delivery_shares({"requests_in_range": 0}) is None
 

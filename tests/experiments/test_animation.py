@@ -18,7 +18,7 @@ def test_a_gif_has_one_frame_per_tick_and_stays_small(tmp_path):
     with Image.open(path) as gif:
         assert gif.format == "GIF" and gif.n_frames == 40
         assert gif.info["duration"] == 100 and gif.info.get("loop") == 0
-    assert path.stat().st_size < 400 * 1024  # ~200 KiB for 40 frames: README-sized
+    assert path.stat().st_size < 640 * 1024  # ~430 KiB for 40 frames of 600 x 660 px: README-sized
 
 
 def test_the_running_observation_is_the_engines_on_a_whole_film():
@@ -99,3 +99,27 @@ def test_reproduce_draws_one_animation_per_strategy_and_redraws_only_what_change
     assert all(changed[name] != first[name] for name in first)
     with Image.open(tmp_path / "fig" / "anim_ldrt.gif") as gif:
         assert gif.n_frames == 10
+
+
+def test_a_frame_is_at_least_600_px_with_every_title_line_inside(tmp_path):
+    from experiments.animation import _stage
+
+    s = Scenario(robots=4, targets=4, duration=5, seed=3, network=NetworkModel(loss=0.2, latency=0.1))
+    run = run_ideal(s, record=True)
+    title = animation.animation_title(s, "ideal")
+    film = film_of_run(s, 0, run.robot_positions[0], run.target_positions[0], title=title)
+    with Image.open(render(film, tmp_path / "f.gif")) as gif:
+        assert min(gif.size) >= 600, gif.size
+    fig, draw = _stage(film)
+    fig.set_dpi(animation.DPI)
+    draw(4)
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    texts = [t for t in fig.texts if t.get_text()]
+    assert {t.get_text() for t in texts} >= set(title.splitlines())
+    axes = fig.axes[0].get_window_extent(renderer)
+    for t in texts:
+        box = t.get_window_extent(renderer)
+        assert box.x0 >= 0 and box.y0 >= 0 and box.x1 <= fig.bbox.width and box.y1 <= fig.bbox.height, t.get_text()
+        if box.y0 > axes.y0:  # the title and caption lines sit above the arena, not over it
+            assert box.y0 >= axes.y1 - 1, t.get_text()

@@ -182,3 +182,62 @@ def test_gain_maps_draw_levels_differences_and_the_sign_boundary(tmp_path):
                        [{"title": "x", "kind": "level", "values": np.zeros((8, 7))}])
     with pytest.raises(ValueError, match="at least one map"):
         plot_gain_maps(tmp_path / "none.png", alphas, betas, [])
+
+
+def test_cell_labels_are_black_on_yellow_and_white_on_dark_blue():
+    from matplotlib import colormaps
+
+    from experiments.plots import DIFFERENCE_CMAP, label_colour
+
+    assert label_colour((1.0, 1.0, 0.0, 1.0)) == "black"  # yellow
+    assert label_colour(colormaps["viridis"](1.0)) == "black"  # viridis' top: yellow
+    assert label_colour((0.0, 0.0, 0.5, 1.0)) == "white"  # dark blue
+    assert label_colour(colormaps["viridis"](0.0)) == "white"  # viridis' bottom: dark purple
+    # "LDRT ahead" (positive) is blue in every difference map, behind red.
+    top, bottom = colormaps[DIFFERENCE_CMAP](1.0), colormaps[DIFFERENCE_CMAP](0.0)
+    assert top[2] > top[0] and bottom[0] > bottom[2]
+
+
+@pytest.mark.timeout(60)
+def test_gain_map_numbers_use_the_luminance_rule_and_markers_leave_them_free():
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from experiments import plots
+
+    figures = []
+    real_save = plots._save
+    plots._save = lambda fig, path: figures.append(fig) or path
+    try:
+        values = np.array([[40.0, 95.0], [95.0, 40.0]])  # dark purple and yellow cells
+        plots.plot_gain_maps("x.png", [0.1, 1.0], [0.1, 1.0],
+                             [{"title": "LDRT", "kind": "level", "values": values}],
+                             markers={"default": (0.1, 1.0, "s")})
+    finally:
+        plots._save = real_save
+    fig = figures[0]
+    FigureCanvasAgg(fig)
+    fig.canvas.draw()
+    ax = fig.axes[0]
+    colours = {t.get_text(): t.get_color() for t in ax.texts}
+    assert colours == {"40": "white", "95": "black"}
+    renderer = fig.canvas.get_renderer()
+    marker = next(c for c in ax.collections if c.get_offsets().shape == (1, 2))
+    (mx, my), = ax.transData.transform(marker.get_offsets())
+    number = next(t for t in ax.texts if tuple(t.get_position()) == (1, 0)).get_window_extent(renderer)
+    assert not (number.x0 - 6 <= mx <= number.x1 + 6 and number.y0 - 6 <= my <= number.y1 + 6)
+
+
+def test_snapshot_and_animation_titles_name_the_network():
+    from experiments.animation import animation_title
+    from experiments.missions import snapshot_title
+    from world.config import scenario_from_dict
+
+    s = scenario_from_dict({"network": {"loss": 0.2, "latency": 0.1, "jitter": 0.3}, "memory": 3,
+                            "extrapolate": True})
+    network = "loss 0.2, latency 0.1 s + U[0, 0.3) s, memory 3 extrapolated, disc radio, cr 30 m"
+    assert snapshot_title(s, 50).splitlines()[-1] == network
+    assert animation_title(s, "ideal").splitlines()[-1] == network
+    bursty = scenario_from_dict({"network": {"burst": {"p_good_to_bad": 0.05}, "radio": "soft"}})
+    assert snapshot_title(bursty, 50).splitlines()[-1].startswith(
+        "bursty loss (good->bad 0.05, bad->good 0.25, loss 0/1), latency 0 s, memory 0, soft radio")
+    assert snapshot_title(scenario_from_dict({}), 50).splitlines()[-1] == "ideal network, memory 0, disc radio, cr 30 m"
