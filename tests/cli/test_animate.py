@@ -23,6 +23,10 @@ def test_animate_writes_trial_0(engine, tmp_path):
     assert out.returncode == 0, out.stderr
     with Image.open(tmp_path / "film.gif") as gif:
         assert gif.n_frames == 12
+    # The end of the output names every file written, the animation included.
+    assert out.stdout.splitlines()[-3:] == [f"results in {tmp_path / 'run'}",
+                                            "  files config.json, trials.csv, summary.json",
+                                            f"animation in {tmp_path / 'film.gif'}"], out.stdout
 
 
 @pytest.mark.parametrize("args, fragment", [
