@@ -145,3 +145,28 @@ def test_the_readme_example_is_what_the_command_prints(tmp_path):
     done = launch(*args)
     assert done.returncode == 0, done.stderr
     assert done.stdout.replace(str(tmp_path / "compare"), "/tmp/compare") == found[2]
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_ctrl_c_keeps_the_finished_settings_and_the_same_command_resumes(tmp_path):
+    import signal
+
+    out = tmp_path / "c"
+    args = [sys.executable, str(ROOT / "launch.py"), "compare", "--trials", "40", "--duration", "1000",
+            "--no-progress", "--vary", "sensing_radius=15,10,5", "--out", str(out)]
+    run = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    said = []
+    for line in run.stderr:
+        said.append(line)
+        if line.startswith("setting 2/3"):
+            run.send_signal(signal.SIGINT)
+            break
+    rest = run.communicate(timeout=120)[1]
+    assert run.returncode == 130, "".join(said) + rest
+    assert "interrupted after 1 of 3 setting(s)" in rest and "rerun the same command to resume" in rest
+    again = subprocess.run(args + ["--json"], cwd=ROOT, capture_output=True, text=True, timeout=280)
+    assert again.returncode == 0, again.stderr
+    assert "setting 1/3 (sensing_radius=15): finished earlier, reused" in again.stderr
+    assert "setting 2/3 (sensing_radius=10): 40 trial(s)" in again.stderr
+    assert [s["trials"] for s in json.loads(again.stdout)["settings"]] == [40, 40, 40]
