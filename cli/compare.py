@@ -45,6 +45,7 @@ from world.config import ConfigError, scenario_from_dict, scenario_to_dict
 
 PROG = "launch.py compare"
 DEFAULT_MARGIN = 1.0  # pp: the verdict's equivalence margin unless --margin
+DEFAULT_TRIALS = 20  # per setting, unless --trials or --config
 # A paired comparison runs every setting on the same worlds: these stay the base's.
 FIXED = {"seed": "the same seed", "trials": "the same trials"}
 # Mission flags that make no sense here (compare draws nothing and serves nothing).
@@ -80,6 +81,8 @@ def parser() -> argparse.ArgumentParser:
         elif "--out" in action.option_strings:
             action.help = ("results folder: compare.json and one run folder per setting (default a new "
                            "folder under runs/); the same command with the same --out resumes")
+        elif "--trials" in action.option_strings:
+            action.help = f"trials per setting, the same in each (default {DEFAULT_TRIALS})"
         elif "--overwrite" in action.option_strings:
             action.help = "--out may hold another comparison: its files are deleted first"
     p.add_argument("folders", nargs="*", type=Path, metavar="RUN",
@@ -343,6 +346,8 @@ def main(argv: list[str] | None = None) -> int:
     if not args.vary:
         fail("compare needs --vary NAME=V1,V2,... or two run folders (launch.py compare --help)", PROG)
     engine = args.engine or "ideal"
+    if args.trials is None and args.config is None:
+        args.trials = DEFAULT_TRIALS  # a mission's 1 would give no CI to judge a difference by
     settings = settings_of_vary(args)
     check_paired(settings)
     base = baseline_index(settings, args.baseline)
