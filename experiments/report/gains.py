@@ -144,7 +144,8 @@ def gains_section(results: dict[str, SetResults], figures: list[Path], report: P
              f"cells, 1-2-5 series), n = m = {', '.join(f'{n:g}' for n in s.xs('robots'))}, "
              f"{trials} trials per cell, seed {seed}, every other field at its default; every "
              "strategy in a cell runs on the same trials, so differences are paired. In the "
-             "figures the black line is the sign boundary of the difference, dots mark cells "
+             "figures the difference is blue where the first strategy is ahead and red where it is "
+             "behind, the black line is its sign boundary, dots mark cells "
              "whose paired 95% CI includes 0, and the markers show the default and the tuned "
              "gains (next section).", ""]
     lines += [f"![{p.stem}]({os.path.relpath(p, report.parent)})" for p in figures]
