@@ -28,6 +28,7 @@ from experiments.results import SNAPSHOT_FORMATS
 from world.config import (
     ACMOMMT_WEIGHTS,
     ATTRACTIONS,
+    DELAY_MODELS,
     DENSITY_AREAS,
     DYNAMICS,
     RADIOS,
@@ -77,6 +78,7 @@ FLAG_OF_FIELD = {
     "arena_size": "--arena-size", "density": "--density", "robot_max_speed": "--robot-max-speed",
     "target_max_speed": "--target-max-speed", "max_turn_rate": "--max-turn-rate",
     "network.loss": "--loss", "network.latency": "--latency", "network.jitter": "--jitter",
+    "network.delay_model": "--delay-model",
     "network.decision_time": "--decision-time", "network.burst": "--burst",
     "network.radio": "--radio", "network.radio_width": "--radio-width",
     "network.command_loss": "--command-loss", "memory": "--memory", "extrapolate": "--extrapolate",
@@ -147,8 +149,15 @@ def mission_parser(prog: str = "launch.py", broker: bool = False) -> OneLinePars
     add("--burst", metavar="PGB,PBG[,LG,LB]",
         help="bursty Gilbert-Elliott loss instead of --loss: P(good->bad), P(bad->good) per tick, "
              "loss in good/bad (default 0,1)")
-    add("--latency", type=float, help="message latency in simulated seconds (default 0)")
-    add("--jitter", type=float, help="extra latency uniform in [0, JITTER) s (default 0)")
+    add("--latency", type=float,
+        help="least delay of every request and response, in simulated seconds (default 0)")
+    add("--jitter", type=float,
+        help="extra delay per message, in seconds, shaped by --delay-model (default 0: every "
+             "message takes exactly --latency)")
+    add("--delay-model", choices=DELAY_MODELS,
+        help="shape of the extra delay: uniform (default): latency + U[0, JITTER), so --latency L "
+             "--jitter L is L + U[0, L); exponential: latency + JITTER x Exp(1), minimum L, mean "
+             "L + JITTER, unbounded")
     add("--decision-time", type=float, help="when robots decide, s after tick start (default 0.5)")
     add("--radio", choices=RADIOS,
         help="disc (default): delivery within --comm-radius only; soft: each message received with "
@@ -253,7 +262,8 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
         fail("--loss and --burst cannot be combined: --burst replaces --loss (give the loss in "
              "each state as --burst PGB,PBG,LOSS_GOOD,LOSS_BAD)", prog)
     network = dict(data.get("network") or {})
-    for field in ("loss", "latency", "jitter", "decision_time", "radio", "radio_width", "command_loss"):
+    for field in ("loss", "latency", "jitter", "delay_model", "decision_time", "radio", "radio_width",
+                  "command_loss"):
         value = getattr(args, field)
         if value is not None:
             network[field] = value

@@ -54,7 +54,7 @@ from world.config import (
     Scenario,
 )
 
-SCHEMA_VERSION = 4
+SCHEMA_VERSION = 5
 """Bumped on every incompatible change; Join carries it and the broker rejects a mismatch.
 
 2: Failed (down), Welcome.deadline and Welcome.first_deadline, an empty Response may be
@@ -62,7 +62,9 @@ omitted, entries judged one by one, enums for the scenario's string fields.
 3: a Response carries the responder's velocity, and a ResponseDelivery carries, per
 response, the velocity and the tick it was sent (late responses arrive in later ticks).
 4: Response.targets (the ids of the targets its sender observes), delivered with each response
-(HeardResponses.targets, as of the tick it was sent); the scenario's A-CMOMMT fields."""
+(HeardResponses.targets, as of the tick it was sent); the scenario's A-CMOMMT fields.
+5: the scenario's new fields (network.delay_model; a version-4 agent's decoder refuses a
+Welcome carrying fields it does not know, so the version says it); the messages are unchanged."""
 
 KEY_ROOT = "ldrt"
 NAME_PATTERN = "^[A-Za-z0-9_-]{1,64}$"  # run and node ids: safe as one key-expression chunk

@@ -22,6 +22,7 @@ DENSITY_AREAS = ("own", "common")
 TARGET_SPEEDS = ("fixed", "uniform")
 SEARCH_WALLS = ("stay", "reflect")
 RADIOS = ("disc", "soft")
+DELAY_MODELS = ("uniform", "exponential")  # the shape of a message's delay beyond `latency`
 MAX_MEMORY = 1000  # ticks a robot may remember a neighbour
 MAX_DELAY_TABLE = 1001  # entries of an empirical delay distribution
 MAX_SEED = 2**63 - 1
@@ -55,8 +56,11 @@ class NetworkModel(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
 
     loss: float = 0.0  # independent loss probability per delivered message
     burst: GilbertElliott | None = None  # bursty loss; when set it replaces `loss`
-    latency: float = 0.0  # simulated seconds per message
-    jitter: float = 0.0  # extra latency, uniform in [0, jitter), per message
+    latency: float = 0.0  # simulated seconds per message: the least delay
+    jitter: float = 0.0  # extra delay per message, its shape set by delay_model
+    # "uniform": latency + jitter * U[0, 1) (at most latency + jitter); "exponential": latency +
+    # jitter * Exp(1), a shifted exponential with minimum latency and mean latency + jitter.
+    delay_model: str = "uniform"  # one of DELAY_MODELS
     decision_time: float = 0.5  # seconds after tick start when robots compute their force
     # Radio: "disc" delivers within comm_radius and never beyond; "soft" receives each message
     # with probability 1 / (1 + exp((d - comm_radius) / radio_width)) at distance d.
@@ -71,11 +75,13 @@ class NetworkModel(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     def is_perfect(self) -> bool:
         """True when no message can be lost or late: the paper's ideal network."""
         longest = max(self.delay_table) if self.delay_table else 0.0
+        # An exponential tail is unbounded: some message is late whenever jitter > 0.
+        extra = math.inf if self.delay_model == "exponential" and self.jitter > 0.0 else self.jitter
         return (
             self.burst is None
             and self.loss == 0.0
             and self.radio == "disc"
-            and 2.0 * (self.latency + self.jitter + longest) <= self.decision_time
+            and 2.0 * (self.latency + extra + longest) <= self.decision_time
         )
 
 
@@ -246,6 +252,8 @@ def validate(s: Scenario) -> Scenario:
             _probability(f"network.burst.{name}", getattr(net.burst, name))
         _check(net.loss == 0.0, f"network.loss must be 0 when network.burst is set (the bursty model "
                                 f"replaces it: give loss_good and loss_bad instead), got {net.loss}")
+    _check(net.delay_model in DELAY_MODELS,
+           f"network.delay_model must be one of {', '.join(DELAY_MODELS)}, got {net.delay_model!r}")
     _check(net.radio in RADIOS, f"network.radio must be one of {', '.join(RADIOS)}, got {net.radio!r}")
     _finite("network.radio_width", net.radio_width)
     _check(net.radio_width > 0, f"network.radio_width must be > 0 (metres), got {net.radio_width}")

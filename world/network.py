@@ -7,7 +7,8 @@ delivery at a time, as messages arrive) get the same outcome for the same messag
 
 Semantics, per tick ``t`` and ordered pair of robots (i, j) with ``|q_i - q_j| <= cr``:
 
-1. i's request reaches j unless lost; it arrives ``latency + jitter * u`` after tick start.
+1. i's request reaches j unless lost; it arrives one message delay (:func:`message_fate`)
+   after tick start.
 2. j answers every request it receives; the response reaches i unless lost, arriving
    one more message delay after the request arrived.
 3. i hears j's response at its decision (``decision_time`` after tick start) iff both
@@ -22,9 +23,11 @@ request i->j uses the state of link (i, j), the response j->i that of link (j, i
 The radio decides who can hear whom. ``disc``: every pair within ``cr`` (the paper's
 communication range), nobody beyond. ``soft``: every pair may, each message received with
 probability :func:`reception_probability` (a logistic in distance, 1/2 at ``cr``), on its own
-draw, before loss applies. A message's delay is ``latency + jitter * u`` plus, when the model
-has a ``delay_table`` (an empirical distribution, e.g. measured on a real network), that
-table's quantile at another draw.
+draw, before loss applies. A message's delay is ``latency + jitter * x`` with x from the
+message's delay draw u ~ U[0, 1): ``delay_model`` "uniform" x = u (so at most latency +
+jitter), "exponential" x = -log(1 - u) ~ Exp(1) (a shifted exponential: minimum latency, mean
+latency + jitter, unbounded), plus, when the model has a ``delay_table`` (an empirical
+distribution, e.g. measured on a real network), that table's quantile at another draw.
 
 A command (the force a robot asks for) misses its tick with probability ``command_loss``:
 the robot then gets zero force that tick, as in the wall clock when a command comes late.
@@ -66,6 +69,7 @@ class NetworkParams(NamedTuple):
     loss_bad: float
     latency: float
     jitter: float
+    exponential: bool  # delay_model "exponential" (else "uniform")
     decision_time: float
     perfect: bool  # nothing can be lost or late: skip the draws
     radio: int  # DISC or SOFT
@@ -90,6 +94,7 @@ def network_params(scenario) -> NetworkParams:
         loss_bad=float(burst.loss_bad) if burst else 0.0,
         latency=float(net.latency),
         jitter=float(net.jitter),
+        exponential=net.delay_model == "exponential",
         decision_time=float(net.decision_time),
         perfect=net.is_perfect,
         radio=RADIO_CODES[net.radio],
@@ -138,8 +143,17 @@ def message_fate(link_bad, key, tick, sender, receiver, kind, p):
     delay = p.latency
     if p.jitter > 0.0:
         delay_kind = REQUEST_DELAY if kind == REQUEST else RESPONSE_DELAY
-        delay += p.jitter * draw(key, tick, sender, receiver, delay_kind)
+        delay += p.jitter * jitter_shape(draw(key, tick, sender, receiver, delay_kind), p)
     return delivered, delay
+
+
+@njit(cache=True, inline="always")
+def jitter_shape(u, p) -> float:
+    """The delay beyond ``latency``, in units of ``jitter``, from the message's draw u ~ U[0, 1):
+    u itself ("uniform") or the Exp(1) quantile -log(1 - u) ("exponential", by inversion)."""
+    if p.exponential:
+        return -math.log1p(-u)
+    return u
 
 
 def delay_table(scenario) -> np.ndarray:

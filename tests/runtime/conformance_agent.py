@@ -41,7 +41,7 @@ except ImportError:
     pack = msgspec.msgpack.encode
     unpack = msgspec.msgpack.decode
 
-SCHEMA = 4
+SCHEMA = 5
 MISTAKES = ("none", "float32", "bad-entry", "empty-responses", "slow-first-tick", "wrong-targets")
 SLOW_FIRST_TICK_S = 3.0  # longer than the tests' deadline, shorter than the first one
 
