@@ -53,6 +53,21 @@ def message_lines(messages: dict[str, int]) -> list[str]:
     return lines
 
 
+DELIVERY_LABELS = {"on_time": "on time", "late_within_memory": "late within memory", "too_old": "too old",
+                   "lost": "lost", "unanswered": "unanswered"}
+
+
+def delivery_line(delivery: dict[str, float | None]) -> str | None:
+    """The responses asked for (one per request in range), by what became of them
+    (world.delivery), as percentages; the
+    ``unanswered`` share only where there is one (the wall clock); None if nothing was asked."""
+    if delivery.get("on_time") is None:
+        return None
+    parts = [f"{label} {100.0 * delivery[name]:.1f} %" for name, label in DELIVERY_LABELS.items()
+             if name != "unanswered" or delivery.get(name)]
+    return "  delivery   " + ", ".join(parts)
+
+
 def wall_clock_warning(summary: dict[str, Any]) -> str | None:
     """A line when a wall-clock run's robots missed commands, or None."""
     messages = summary.get("messages") or {}
@@ -74,6 +89,9 @@ def print_summary(summary: dict[str, Any], as_json: bool, human: TextIO | None =
     lines = metrics_lines(summary)
     if summary.get("messages"):
         lines += message_lines(summary["messages"])
+        shares = delivery_line(summary.get("delivery") or {})
+        if shares:
+            lines.append(shares)
     if summary.get("status", "complete") != "complete":
         why = summary.get("error") or summary.get("status_reason")
         lines.append(f"status: {summary['status']}" + (f" ({why})" if why else ""))

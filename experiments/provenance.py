@@ -21,7 +21,7 @@ ROOT = Path(__file__).resolve().parents[1]
 # The modules whose code decides a configuration's numbers. Their hash is stored with the
 # results: after any change to them a resume recomputes instead of mixing old and new numbers.
 ENGINE_MODULES = ("world.config", "world.engine", "world.seeding", "world.targets", "world.network",
-                  "world.inflight", "world.search", "world.local_step", "world.neighbour_lists",
+                  "world.inflight", "world.delivery", "world.search", "world.local_step", "world.neighbour_lists",
                   "swarm.control", "swarm.acmommt", "swarm.dynamics", "swarm.memory",
                   "metrics.observation", "metrics.coverage", "metrics.coverage_kernel",
                   "metrics.coverage_cells", "metrics.cells")

@@ -28,6 +28,7 @@ from typing import Any
 from experiments.provenance import provenance
 from metrics.stats import mean_ci95
 from world.config import Scenario, scenario_to_dict
+from world.delivery import delivery_shares
 
 # 2: the user's command and a rerun line, provenance (git commit, engine fingerprint,
 # versions), the run options a rerun needs; summary.json gained "status".
@@ -257,6 +258,9 @@ def summarize(scenario: Scenario, engine: str, observation: list[float], coverag
     """Means and 95% CI half-widths over trials, with the full configuration."""
     observation_mean, observation_ci = mean_ci95(observation)
     coverage_mean, coverage_ci = mean_ci95(coverage)
+    messages = (extra or {}).get("messages") or {}
+    # What became of the responses asked for (world.delivery), beside the counters it reads.
+    delivery = {"delivery": delivery_shares(messages)} if "responses_too_old" in messages else {}
     return json_safe({
         "engine": engine,
         "observation": observation_mean,
@@ -267,4 +271,5 @@ def summarize(scenario: Scenario, engine: str, observation: list[float], coverag
         "seed": scenario.seed,
         "configuration": scenario_to_dict(scenario),
         **(extra or {}),
+        **delivery,
     })

@@ -48,7 +48,8 @@ def record_state(hist_pos, hist_vel, tick, pos, vel) -> None:
 @njit(cache=True)
 def hold_late(q_sent, q_delay, requester, responder, tick, total_delay, horizon, p) -> bool:
     """Queue responder's late response of ``tick`` to requester; False if it would be too old
-    to use when heard (more than ``horizon`` ticks)."""
+    to use when heard (more than ``horizon`` ticks: world.network.response_fate counted it
+    ``responses_too_old`` by the same test)."""
     after = late_ticks(total_delay, p)
     if after > horizon:
         return False

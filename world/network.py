@@ -51,10 +51,13 @@ DISC, SOFT = 0, 1
 DELAY_QUANTILES = 101  # an empirical delay distribution as its 0, 1, ..., 100 % quantiles
 RADIO_CODES = {"disc": DISC, "soft": SOFT}
 
-# Per-tick message counters (ideal engine and broker report the same ones).
+# Per-tick message counters (ideal engine and broker report the same ones). responses_too_old:
+# of the late responses, those heard more than the memory horizon K ticks after they were sent
+# (late_ticks > K), which no robot can use (world.inflight drops them; with K = 0 every late one).
 SENT_REQUESTS, LOST_REQUESTS, LATE_REQUESTS, SENT_RESPONSES, LOST_RESPONSES, LATE_RESPONSES = range(6)
+TOO_OLD_RESPONSES = 6
 COUNTER_NAMES = ("requests_in_range", "requests_lost", "requests_late",
-                 "responses_sent", "responses_lost", "responses_late")
+                 "responses_sent", "responses_lost", "responses_late", "responses_too_old")
 
 
 class NetworkParams(NamedTuple):
@@ -78,6 +81,7 @@ class NetworkParams(NamedTuple):
     # inside this tuple would cost a reference count at every use in the compiled loops
     command_loss: float
     dt: float  # the tick, for late arrivals
+    horizon: int  # the memory K (Scenario.memory): a late response heard later is too old
 
 
 def network_params(scenario) -> NetworkParams:
@@ -102,6 +106,7 @@ def network_params(scenario) -> NetworkParams:
         has_delay_table=bool(net.delay_table),
         command_loss=float(net.command_loss),
         dt=float(scenario.dt),
+        horizon=int(scenario.memory),
     )
 
 
@@ -273,8 +278,9 @@ def request_fate(pos, link_bad, key, tick, i, j, p, table, counters) -> float:
 @njit(cache=True, inline="always")
 def response_fate(pos, link_bad, key, tick, j, i, request_delay, p, table, counters) -> float:
     """Robot j's response to robot i's request that arrived ``request_delay`` s after the tick
-    start (steps 2-3 above), counted (sent; lost, or late if after i's decision point): its
-    arrival at i in seconds after the tick start, inf if lost."""
+    start (steps 2-3 above), counted (sent; lost, or late if after i's decision point, and too
+    old too if heard more than K ticks after it was sent): its arrival at i in seconds after the
+    tick start, inf if lost."""
     counters[SENT_RESPONSES] += 1
     delivered, delay = link_fate(pos, link_bad, key, tick, j, i, RESPONSE, p)
     if not delivered:
@@ -285,6 +291,8 @@ def response_fate(pos, link_bad, key, tick, j, i, request_delay, p, table, count
     arrival = request_delay + delay
     if arrival > p.decision_time:
         counters[LATE_RESPONSES] += 1
+        if late_ticks(arrival, p) > p.horizon:  # world.inflight.hold_late's test
+            counters[TOO_OLD_RESPONSES] += 1
     return arrival
 
 
@@ -294,7 +302,7 @@ def known_neighbours(pos, bad, key, tick, p, table, known, arrival, counters) ->
 
     pos: float[n, 2]; bad: link states after advance_links; table: delay_table(); known: bool[n, n] output;
     arrival: float[n, n] output, seconds after tick start at which j's response reached i
-    (on time or late; inf if none did); counters: int64[6] incremented (see COUNTER_NAMES).
+    (on time or late; inf if none did); counters: int64[len(COUNTER_NAMES)] incremented.
     """
     n = pos.shape[0]
     for i in range(n):

@@ -9,9 +9,9 @@ import numpy as np
 
 from world.network import COUNTER_NAMES
 
-# Message statistics: the ideal engine's six counters first (same meaning, same order), then
+# Message statistics: the ideal engine's counters first (same meaning, same order), then
 # what only real messaging has (docs/protocol.md, "Message statistics").
-OUT_OF_RANGE, REQUESTS_DELIVERED, RESPONSES_DELIVERED = 6, 7, 8
+OUT_OF_RANGE, REQUESTS_DELIVERED, RESPONSES_DELIVERED = range(len(COUNTER_NAMES), len(COUNTER_NAMES) + 3)
 STAT_NAMES = COUNTER_NAMES + (
     "requests_out_of_range",  # (sender, robot) pairs beyond cr: no delivery attempted
     "requests_delivered",  # handed to the receiver (on time or late)

@@ -10,7 +10,10 @@ than the tick is dropped (the wall clock does not carry messages across ticks).
 
 What is counted is what really happened: a request is ``requests_delivered`` when it is handed
 over, ``requests_expired`` when its tick ended first; a response that reaches its requester
-after the decision point, or after the tick, is ``responses_late`` (once). A robot without a
+after the decision point, or after the tick, is ``responses_late`` (once), and also
+``responses_too_old`` when nobody can use it: it came after the tick's end, or memory is 0
+(the wall clock decides this by when a response really arrives, not by the model's
+``late_ticks``, because it carries nothing across ticks). A robot without a
 valid entry for longer than the deadline is failed ("unresponsive", or "rejected" if its
 entries were refused) and resumed when a valid entry of it arrives again.
 
@@ -31,7 +34,7 @@ from runtime.broker.delivery import neighbour_lists, request_lists, response_fat
 from runtime.broker.incoming import Step
 from runtime.broker.records import REQUESTS_DELIVERED, RESPONSES_DELIVERED, STAT_INDEX
 from world.inflight import record_state
-from world.network import LATE_RESPONSES, advance_links
+from world.network import LATE_RESPONSES, TOO_OLD_RESPONSES, advance_links
 
 
 class WallClock:
@@ -123,10 +126,15 @@ class WallClock:
         requesters = np.asarray([i for e in entries for i in e.to], dtype=np.int64)
         on_time = np.zeros(len(responders), dtype=np.bool_)
         arrival = np.zeros(len(responders))
+        too_old = self._stats[TOO_OLD_RESPONSES]
         response_fates(self._pos, responders, requesters, self._bad, self._key, step.tick, self._npar,
                        self._table, self._delay[requesters, responders], on_time, arrival, self._stats)
+        self._stats[TOO_OLD_RESPONSES] = too_old  # decided below and on arrival, by the real clock
         remember = self.s.memory > 0
-        for k in np.flatnonzero(on_time | (remember & (arrival <= self.s.dt))):
+        kept = on_time | (remember & (arrival <= self.s.dt))
+        # Late by the model and not relayed (memory 0, or after the tick): nobody will use it.
+        self._stats[TOO_OLD_RESPONSES] += int(np.count_nonzero(~kept & (arrival < np.inf)))
+        for k in np.flatnonzero(kept):
             j, i = int(responders[k]), int(requesters[k])
             hold = arrival[k] - self._delay[i, j]  # the response's own delay
             self._later(hold, step, wire.ResponseDelivery, i, j, late=not on_time[k])
@@ -148,8 +156,10 @@ class WallClock:
             handle.cancel()
             if kind is wire.RequestDelivery:
                 self._stats[STAT_INDEX["requests_expired"]] += 1
-            elif not late:
+                continue
+            if not late:
                 self._stats[LATE_RESPONSES] += 1
+            self._stats[TOO_OLD_RESPONSES] += 1  # the tick ended first: never used
         self._in_flight.clear()
 
     def _deliver_one(self, step: Step, kind: type, receiver: int, sender: int, key: object,
@@ -176,6 +186,8 @@ class WallClock:
             self._stats[LATE_RESPONSES] += 1
             late = True
         if over or (late and self.s.memory == 0):
+            if late:
+                self._stats[TOO_OLD_RESPONSES] += 1
             return  # nobody keeps it
         if not late:
             self._stats[RESPONSES_DELIVERED] += 1

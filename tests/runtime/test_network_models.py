@@ -18,3 +18,30 @@ async def test_exponential_delays_with_memory_equal_the_ideal_engine(strategy, m
     late = sum(int(r.counters[STAT["responses_late"]]) for r in broker.trials)
     sent = sum(int(r.counters[STAT["responses_sent"]]) for r in broker.trials)
     assert 0 < late < sent  # partial delivery: the tail makes some late, not all
+
+
+@pytest.mark.timeout(120)
+async def test_too_old_responses_are_counted_alike_on_the_virtual_clock():
+    # The old study's L = 0.5 with K = 1: every response late, half of them too old.
+    s = Scenario(robots=5, targets=5, seed=12, duration=100.0, trials=2, memory=1,
+                 network=NetworkModel(latency=0.5, jitter=0.5))
+    broker = await run_in_process(s, robots_per_node=3)
+    assert_same_as_ideal(s, broker)  # every counter of world.network, responses_too_old too
+    c = sum(r.counters for r in broker.trials)
+    assert 0 < c[STAT["responses_too_old"]] < c[STAT["responses_late"]] == c[STAT["responses_sent"]]
+
+
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize("memory", [0, 1])
+async def test_wall_clock_too_old_are_the_late_responses_nobody_keeps(memory):
+    # Round trips of 0.6 to 1.6 s: late, and those after the tick's end (1 s) never kept.
+    s = Scenario(robots=4, targets=4, seed=3, duration=30.0, comm_radius=140.0, memory=memory,
+                 network=NetworkModel(latency=0.3, jitter=0.5))
+    broker = await run_in_process(s, robots_per_node=2, clock="wall", time_scale=20.0)
+    c = broker.trials[0].counters
+    late, too_old = int(c[STAT["responses_late"]]), int(c[STAT["responses_too_old"]])
+    assert late > 0
+    if memory == 0:
+        assert too_old == late
+    else:
+        assert 0 < too_old < late
