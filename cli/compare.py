@@ -307,12 +307,15 @@ def report_lines(result: dict[str, Any], out: Path | None) -> list[str]:
                          f"{_pm(r[metric], r[metric + '_ci95']):>16}   {diff}")
     keys = next((list(r["shares"]) for r in rows if r["shares"]), None)
     if keys:
-        lines.append("responses awaited (one per ordered pair in range per tick), share heard:")
-        header = "  ".join(f"{SHARE_LABELS.get(key, key.replace('_', ' ')):>8}" for key in keys)
+        lines.append("responses awaited (one per ordered pair in range per tick), what became of them:")
+        heads = [SHARE_LABELS.get(key, key.replace("_", " ")) for key in keys]
+        widths = [max(len(head), 7) for head in heads]
+        header = "  ".join(f"{head:>{w}}" for head, w in zip(heads, widths, strict=True))
         lines.append(f"  {'':>{number}}  {'':<{width}}  {header}")
         for k, r in enumerate(rows):
             cells = ("no robot in range of another" if r["shares"] is None else
-                     "  ".join(f"{100 * r['shares'][key]:6.1f} %" for key in keys))
+                     "  ".join(f"{100 * r['shares'].get(key, math.nan):{w - 2}.1f} %"
+                               for key, w in zip(keys, widths, strict=True)))
             lines.append(f"  {k + 1:>{number}}  {r['label']:<{width}}  {cells}")
     for k, r in enumerate(rows):
         if r["note"]:

@@ -8,9 +8,9 @@ is taken trial by trial (paired), whose CI is much tighter than the two settings
 side by side.
 
 Each setting's delivery shares explain a difference: of the responses the robots awaited (one
-per ordered pair in range per tick), the share heard on time, late (after the decision point),
-and lost (request or response), from the message counters every run folder holds
-(world.network.COUNTER_NAMES; :func:`delivery_shares`).
+per ordered pair in range per tick), the share heard on time, late but within memory, too old
+to use, and lost (request or response), from the message counters every run folder holds
+(world.delivery; :func:`delivery_shares`).
 
 A comparison is written as it runs: ``OUT/compare.json`` (the plan) first, then one ordinary
 run folder per setting (``OUT/01_loss=0_memory=0/`` ...), each complete before the next
@@ -31,13 +31,14 @@ from typing import Any
 
 from metrics.stats import equivalence, mean_ci95
 from world.config import ConfigError, Scenario, scenario_from_dict, scenario_to_dict
+from world.delivery import delivery_shares as world_delivery_shares
 
 PLAN_FILE = "compare.json"
 PLAN_SCHEMA = "ldrt-compare/1"
 METRICS = ("observation", "coverage")
-# Counters of world.network.COUNTER_NAMES the shares are computed from.
-SHARE_NAMES = ("on_time", "late", "lost")
-SHARE_LABELS = {"on_time": "on time", "late": "late", "lost": "lost"}
+# Column heads of the shares (world.delivery.SHARE_NAMES; "late": a folder without too_old).
+SHARE_LABELS = {"on_time": "on time", "late_within_memory": "late, in memory", "too_old": "too old",
+                "lost": "lost", "unanswered": "unanswered", "late": "late"}
 
 
 class CompareError(ValueError):
@@ -193,16 +194,22 @@ def differing_fields(base: Scenario, other: Scenario) -> dict[str, Any]:
 # ---------------------------------------------------------------- explaining a difference
 
 def delivery_shares(messages: dict[str, int]) -> dict[str, float] | None:
-    """Of the responses awaited (requests to robots in range), the shares (0-1) heard on time,
-    late (after the decision point) and lost (the request or the response), from the counters
-    of world.network.COUNTER_NAMES; None when no robot was ever in range."""
-    awaited = messages.get("requests_in_range", 0)
-    if not awaited:
+    """What became of the responses awaited (world.delivery.delivery_shares: on time, late
+    within memory, too old, lost; unanswered only where there were any, on the wall clock);
+    None when no robot was ever in range of another. A run folder written before the
+    ``responses_too_old`` counter gives on time, late and lost."""
+    if not messages.get("requests_in_range"):
         return None
-    lost = messages.get("requests_lost", 0) + messages.get("responses_lost", 0)
-    late = messages.get("responses_late", 0)
-    on_time = messages.get("responses_sent", 0) - messages.get("responses_lost", 0) - late
-    return {"on_time": on_time / awaited, "late": late / awaited, "lost": lost / awaited}
+    if "responses_too_old" not in messages:
+        awaited = messages["requests_in_range"]
+        late = messages.get("responses_late", 0)
+        on_time = messages.get("responses_sent", 0) - messages.get("responses_lost", 0) - late
+        lost = messages.get("requests_lost", 0) + messages.get("responses_lost", 0)
+        return {"on_time": on_time / awaited, "late": late / awaited, "lost": lost / awaited}
+    shares = world_delivery_shares(messages)
+    if not shares.get("unanswered"):
+        shares.pop("unanswered", None)
+    return shares
 
 
 def all_late_note(messages: dict[str, int], scenario: Scenario) -> str | None:
@@ -219,6 +226,8 @@ def late_note(messages: dict[str, int], memory: int, decision_time: float) -> st
         return None
     if memory == 0:
         meaning = "with memory 0 this is loss 1"
+    elif messages.get("responses_too_old", 0) >= late:
+        meaning = f"all too old for memory {memory}, so this is loss 1"
     else:
         meaning = f"robots use only reports kept in memory (<= {memory} tick{'s' if memory != 1 else ''} old)"
     return f"every response arrived after the decision point ({decision_time:g} s): {meaning}"

@@ -15,7 +15,8 @@ def network_settings(s: Scenario) -> str:
                 f"loss {b.loss_good:g}/{b.loss_bad:g})")
     else:
         loss = f"loss {net.loss:g}"
-    delay = f"latency {net.latency:g} s" + (f" + U[0, {net.jitter:g}) s" if net.jitter else "")
+    jitter = f" + {net.jitter:g} s x Exp(1)" if net.delay_model == "exponential" else f" + U[0, {net.jitter:g}) s"
+    delay = f"latency {net.latency:g} s" + (jitter if net.jitter else "")
     if net.delay_table:
         delay += " + measured delays"
     radio = "disc radio" if net.radio == "disc" else f"soft radio (width {net.radio_width:g} m)"

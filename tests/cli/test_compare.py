@@ -123,6 +123,13 @@ def test_delivery_shares_and_the_late_line():
                                           "with memory 0 this is loss 1")
     assert "reports kept in memory (<= 3 ticks old)" in all_late_note(counters, scenario_from_dict({"memory": 3}))
     assert all_late_note({**counters, "responses_late": 63}, s) is None  # one was on time
+    # With the too-old counter: late responses split into those memory can use and the rest.
+    counted = {**counters, "responses_too_old": 16}
+    assert delivery_shares(counted) == {"on_time": 0.0, "late_within_memory": 0.48, "too_old": 0.16,
+                                        "lost": 0.36}
+    every = {**counters, "responses_too_old": 64}
+    assert all_late_note(every, scenario_from_dict({"memory": 3})).endswith(
+        "all too old for memory 3, so this is loss 1")
     assert delivery_shares({"requests_in_range": 0}) is None
 
 

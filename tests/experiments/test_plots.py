@@ -240,4 +240,6 @@ def test_snapshot_and_animation_titles_name_the_network():
     bursty = scenario_from_dict({"network": {"burst": {"p_good_to_bad": 0.05}, "radio": "soft"}})
     assert snapshot_title(bursty, 50).splitlines()[-1].startswith(
         "bursty loss (good->bad 0.05, bad->good 0.25, loss 0/1), latency 0 s, memory 0, soft radio")
+    exponential = scenario_from_dict({"network": {"latency": 0.1, "jitter": 0.2, "delay_model": "exponential"}})
+    assert "latency 0.1 s + 0.2 s x Exp(1)" in snapshot_title(exponential, 50).splitlines()[-1]
     assert snapshot_title(scenario_from_dict({}), 50).splitlines()[-1] == "ideal network, memory 0, disc radio, cr 30 m"
