@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import sys
+from pathlib import Path
 from typing import Any, TextIO
 
 # What the two numbers are, printed beside them (eqs. 1-2 of the paper, metrics/).
@@ -53,6 +54,21 @@ def message_lines(messages: dict[str, int]) -> list[str]:
     return lines
 
 
+DELIVERY_LABELS = {"on_time": "on time", "late_within_memory": "late within memory", "too_old": "too old",
+                   "lost": "lost", "unanswered": "unanswered"}
+
+
+def delivery_line(delivery: dict[str, float | None]) -> str | None:
+    """The responses asked for (one per request in range), by what became of them
+    (world.delivery), as percentages; the
+    ``unanswered`` share only where there is one (the wall clock); None if nothing was asked."""
+    if delivery.get("on_time") is None:
+        return None
+    parts = [f"{label} {100.0 * delivery[name]:.1f} %" for name, label in DELIVERY_LABELS.items()
+             if name != "unanswered" or delivery.get(name)]
+    return "  delivery   " + ", ".join(parts)
+
+
 def wall_clock_warning(summary: dict[str, Any]) -> str | None:
     """A line when a wall-clock run's robots missed commands, or None."""
     messages = summary.get("messages") or {}
@@ -68,16 +84,44 @@ def wall_clock_warning(summary: dict[str, Any]) -> str | None:
             "the virtual clock's")
 
 
-def print_summary(summary: dict[str, Any], as_json: bool, human: TextIO | None = None) -> None:
-    """The human lines (on stderr with --json), then with --json the summary alone on stdout."""
+def late_note_of(summary: dict[str, Any]) -> str | None:
+    """The line of experiments.compare.late_note for a mission's summary (or None)."""
+    from experiments.compare import late_note
+
+    c = summary.get("configuration") or {}
+    return late_note(summary.get("messages") or {}, int(c.get("memory", 0)),
+                     float((c.get("network") or {}).get("decision_time", 0.5)))
+
+
+def written_lines(out: str, animation: Path | None = None) -> list[str]:
+    """Where every file the run wrote is: the folder and the run files in it, the animation."""
+    from experiments.results import RUN_FILES
+
+    names = [name for name in RUN_FILES if (Path(out) / name).is_file()]
+    lines = [f"results in {out}"] + ([f"  files {', '.join(names)}"] if names else [])
+    if animation is not None and Path(animation).is_file():
+        lines.append(f"animation in {animation}")
+    return lines
+
+
+def print_summary(summary: dict[str, Any], as_json: bool, human: TextIO | None = None,
+                  animation: Path | None = None) -> None:
+    """The human lines (on stderr with --json), then with --json the summary alone on stdout;
+    ``animation``: the file --animate wrote, named with the run folder's files."""
     out = human or (sys.stderr if as_json else sys.stdout)
     lines = metrics_lines(summary)
     if summary.get("messages"):
         lines += message_lines(summary["messages"])
+        shares = delivery_line(summary.get("delivery") or {})
+        if shares:
+            lines.append(shares)
+        note = late_note_of(summary)
+        if note:
+            lines.append(note)
     if summary.get("status", "complete") != "complete":
         why = summary.get("error") or summary.get("status_reason")
         lines.append(f"status: {summary['status']}" + (f" ({why})" if why else ""))
-    lines.append(f"results in {summary['out']}")
+    lines += written_lines(summary["out"], animation)
     print("\n".join(lines), file=out, flush=True)
     warning = wall_clock_warning(summary)
     if warning:

@@ -96,7 +96,8 @@ def gains_figures(s: SetResults, figures: Path, held: dict[str, Heldout]) -> lis
             for other in order[1:]:
                 mean, half = diff_matrix(s, first, other, n, metric)
                 boundary = mean if boundary is None else boundary
-                panels.append({"title": f"{strategy_name(first)} − {strategy_name(other)} (pp, paired); line: 0",
+                panels.append({"title": f"{strategy_name(first)} − {strategy_name(other)} (pp, paired; blue: "
+                                        f"{strategy_name(first)} ahead); line: 0",
                                "kind": "difference", "values": mean,
                                "significant": np.abs(mean) > half})
             title = (f"The gains map: {metric} at n = m = {n:g}, "
@@ -143,7 +144,8 @@ def gains_section(results: dict[str, SetResults], figures: list[Path], report: P
              f"cells, 1-2-5 series), n = m = {', '.join(f'{n:g}' for n in s.xs('robots'))}, "
              f"{trials} trials per cell, seed {seed}, every other field at its default; every "
              "strategy in a cell runs on the same trials, so differences are paired. In the "
-             "figures the black line is the sign boundary of the difference, dots mark cells "
+             "figures the difference is blue where the first strategy is ahead and red where it is "
+             "behind, the black line is its sign boundary, dots mark cells "
              "whose paired 95% CI includes 0, and the markers show the default and the tuned "
              "gains (next section).", ""]
     lines += [f"![{p.stem}]({os.path.relpath(p, report.parent)})" for p in figures]
