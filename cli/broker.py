@@ -22,7 +22,14 @@ import signal
 import sys
 from typing import Any
 
-from cli.mission import animation_options, check_run_memory, mission_parser, networked_options, scenario_from_args
+from cli.mission import (
+    animation_options,
+    check_run_memory,
+    mission_parser,
+    networked_options,
+    record_option,
+    scenario_from_args,
+)
 from cli.output import print_summary
 from cli.parsing import fail, valid_name
 from cli.security import add_broker_flags, broker_settings
@@ -51,7 +58,6 @@ def broker_parser():
         help=f"wall seconds a robot may stay silent (virtual clock: per step) before it is marked "
              f"failed and the run goes on without it (default {DEFAULT_DEADLINE_S:g})")
     add("--zenoh-config", help="Zenoh JSON5 config file to start from (TLS, auth, ...)")
-    add("--record", metavar="FILE.npz", help="save series, counters and trajectories of recorded trials")
     add("--record-trials", type=int, default=1, help="how many trials (from 0) to record (default 1)")
     add_broker_flags(p)
     add("--events", action="store_true", help=argparse.SUPPRESS)  # JSON lines for launch.py
@@ -82,6 +88,7 @@ def main(argv: list[str]) -> int:
     args.engine = args.agents_per_process = None  # a run folder's config.json may name them: not ours
     clock, time_scale = networked_options(args)
     animation, animation_ticks = animation_options(args)
+    record_path = record_option(args, (".mcap", ".npz"))
     if not valid_name(args.run_id):
         fail(f"--run-id must match {wire.NAME_PATTERN}, got {args.run_id!r}", prog)
     for name in ("join_timeout", "step_timeout"):
@@ -122,7 +129,7 @@ def main(argv: list[str]) -> int:
         return await serve_networked_mission(
             scenario, listen, args.run_id, out, clock=clock, time_scale=time_scale,
             join_timeout=args.join_timeout, step_timeout=args.step_timeout, events=args.events,
-            progress=not args.no_progress, picture=not args.no_snapshot, record_path=args.record,
+            progress=not args.no_progress, picture=not args.no_snapshot, record_path=record_path,
             record_trials=args.record_trials, zenoh_config=args.zenoh_config,
             security=security, roster=roster, launched_by=launched_by,
             snapshot_format=args.snapshot_format, animation=animation, animation_ticks=animation_ticks)

@@ -184,6 +184,10 @@ def mission_parser(prog: str = "launch.py", broker: bool = False) -> OneLinePars
              "port 8000; 0: any free port); on a terminal the page keeps the final state until Ctrl-C")
     add("--animate-ticks", type=int, default=200, metavar="N",
         help="ticks the animation shows, from the start (default 200; 10 frames per second)")
+    add("--record", type=Path, metavar="FILE.mcap",
+        help="also write trial 0 as an MCAP file of ROS 2 messages, tick by tick (poses, sensing "
+             "and radio discs, links heard, metrics, failures; opens in Foxglove: docs/recording.md)"
+             + ("; FILE.npz instead: every recorded trial's series, counters and trajectories" if broker else ""))
     add("--snapshot-format", choices=SNAPSHOT_FORMATS, default="png",
         help="snapshot.png (default), or a vector snapshot.pdf / snapshot.svg")
     add_version(p)
@@ -203,6 +207,24 @@ def animation_options(args: argparse.Namespace) -> tuple[Path | None, int]:
     except AnimationError as exc:
         fail(str(exc))
     return args.animate.resolve(), args.animate_ticks
+
+
+def record_option(args: argparse.Namespace, suffixes: tuple[str, ...] = (".mcap",)) -> Path | None:
+    """The --record path, checked (exits 2 with one line if unusable)."""
+    prog = getattr(args, "prog", "launch.py")
+    path = args.record
+    if path is None:
+        return None
+    if path.suffix not in suffixes:
+        fail(f"--record takes a file name ending in {' or '.join(suffixes)}, got {str(path)!r}", prog)
+    parent = path.resolve().parent
+    if path.is_dir() or not parent.is_dir():
+        fail(f"--record {path}: {'is a folder' if path.is_dir() else f'no folder {parent}'}", prog)
+    import os
+
+    if not os.access(parent, os.W_OK):
+        fail(f"--record {path}: the folder {parent} is not writable", prog)
+    return path.resolve()
 
 
 def _burst(text: str) -> dict:
@@ -289,6 +311,7 @@ def run_mission(argv: list[str]) -> int:
     scenario = scenario_from_args(args)
     engine = args.engine or "networked"
     animation, animation_ticks = animation_options(args)
+    recording = record_option(args)
     if args.view is not None and engine != "networked":
         fail("--view needs the networked engine (the broker publishes what the page shows)")
     if args.view is not None and not 0 <= args.view <= 65535:
@@ -329,7 +352,7 @@ def run_mission(argv: list[str]) -> int:
                     agents_per_process=args.agents_per_process, progress=not args.no_progress,
                     picture=not args.no_snapshot, snapshot_format=args.snapshot_format,
                     animation=animation, animation_ticks=animation_ticks, view_port=args.view,
-                    on_summary=show_summary))
+                    record_path=recording, on_summary=show_summary))
             except NetworkedError as exc:
                 mark_unfinished(out, scenario, engine, "failed", str(exc))
                 sys.stderr.write(f"launch.py: error: {exc}\n")
@@ -337,7 +360,8 @@ def run_mission(argv: list[str]) -> int:
         else:
             summary = run_ideal_mission(scenario, out, progress=not args.no_progress,
                                         picture=not args.no_snapshot, snapshot_format=args.snapshot_format,
-                                        animation=animation, animation_ticks=animation_ticks)
+                                        animation=animation, animation_ticks=animation_ticks,
+                                        recording=recording)
     except KeyboardInterrupt:
         if printed:  # Ctrl-C while the live view showed the end: the mission itself completed
             return 0

@@ -99,15 +99,34 @@ def animate(s: Scenario, path: Path, robot_positions, target_positions, *, engin
     return render(film, path, ticks=ticks)
 
 
+def record_ideal_trial(s: Scenario, path: Path, trial: int = 0) -> Path:
+    """Write trial ``trial`` of ``s`` on the ideal engine as an MCAP file (runtime.recording):
+    the trial is run again with every state kept, and who heard whom replayed from it
+    (world.links), tick by tick as the file is written."""
+    from runtime.recording import write_trial
+    from world.config import scenario_to_dict
+    from world.links import replay_links
+
+    one = run_ideal(s.replace(trials=1), record=True, first_trial=trial)
+    heard, _ = replay_links(s, trial, one.robot_positions[0])
+    return write_trial(path, s, engine="ideal", trial=trial, robot_track=one.robot_positions[0],
+                       target_track=one.target_positions[0], observation=one.observation_series[0],
+                       coverage=one.coverage_series[0], heard=heard,
+                       counters={name: int(one.messages[name][0]) for name in COUNTER_NAMES},
+                       config=scenario_to_dict(s))
+
+
 def run_ideal_mission(s: Scenario, out_dir: Path, progress: bool = True, picture: bool = True,
                       snapshot_format: str = "png", animation: Path | None = None,
-                      animation_ticks: int | None = None) -> dict[str, Any]:
+                      animation_ticks: int | None = None, recording: Path | None = None) -> dict[str, Any]:
     """Run all trials of ``s``, writing config, per-trial rows, summary and snapshot to out_dir
-    (and trial 0's animation to ``animation``).
+    (trial 0's animation to ``animation``, and its MCAP file to ``recording``).
 
     Interrupted (Ctrl-C) or failed, the folder keeps its rows and summary.json says so.
     """
     chunk = chunk_trials(s)
+    if recording is not None:  # first: a long mission's file is there to open while it runs
+        record_ideal_trial(s, recording)
     with ResultWriter(out_dir, s, "ideal", COUNTER_NAMES) as writer:
         with tqdm(total=s.trials, desc=f"{s.strategy} ideal", unit="trial", file=sys.stderr,
                   disable=not progress, leave=False) as bar:
@@ -198,6 +217,13 @@ async def serve_networked_mission(scenario: Scenario, listen: list[str], run: st
     opened = time.perf_counter()
     timing: dict[str, float] = {}
     bar = None
+    recording = None
+    if record_path is not None and Path(record_path).suffix == ".mcap":
+        from runtime.recording import Recording
+        from world.config import scenario_to_dict
+
+        recording = Recording(record_path, scenario, engine=f"networked, {clock} clock",
+                              config=scenario_to_dict(scenario))
     with ResultWriter(out_dir, scenario, "networked", STAT_NAMES, extra_columns=OUTCOME_COLUMNS,
                       extra_config=extra_config,
                       command=launched_by.get("command")) as writer:
@@ -226,7 +252,7 @@ async def serve_networked_mission(scenario: Scenario, listen: list[str], run: st
             broker = Broker(session, scenario, run, clock=clock, time_scale=time_scale,
                             join_timeout=join_timeout, step_timeout=step_timeout,
                             record_trials=max(record_trials, 1 if (picture or animation) else 0), on_event=on_event,
-                            roster=roster)
+                            roster=roster, recording=recording)
             started = time.perf_counter()
             try:
                 records = await broker.run()
@@ -235,6 +261,8 @@ async def serve_networked_mission(scenario: Scenario, listen: list[str], run: st
             run_s = sum(r.wall_seconds for r in records)
         finally:
             session.close()
+            if recording is not None:
+                recording.close()
         ticks = scenario.trials * scenario.steps
         totals = {name: int(sum(int(r.counters[k]) for r in records)) for k, name in enumerate(STAT_NAMES)}
         totals["invalid"] = broker.invalid_total  # = sum of invalid_reasons (rows count per trial)
@@ -265,7 +293,7 @@ async def serve_networked_mission(scenario: Scenario, listen: list[str], run: st
             **({"reply_delays": reply_delays(broker.reply_delays)} if clock == "wall" else {}),
             "out": str(out_dir),
         }, status=status)
-    if record_path is not None:
+    if record_path is not None and recording is None:
         save_records(record_path, records)
     if picture and records and records[0].robot_positions is not None:
         from experiments.plots import plot_snapshot  # matplotlib: only when drawing

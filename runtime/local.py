@@ -366,12 +366,13 @@ async def _follow(broker: asyncio.subprocess.Process, children: _Children, bar, 
 async def run_in_process(s: Scenario, *, robots_per_node: int | None = None, clock: str = "virtual",
                          time_scale: float = 1.0, host: str = "127.0.0.1", run: str | None = None,
                          record_trials: int | None = None, join_timeout: float = 10.0,
-                         step_timeout: float = 10.0):
+                         step_timeout: float = 10.0, recording=None):
     """Broker and agent nodes as tasks of this event loop, over real Zenoh sessions.
 
     The same code paths as the multi-process run (router session, client sessions, the wire,
     the bridge), without process start-up: for tests and for comparing engines in a sweep.
     Returns the Broker (its ``trials`` hold the TrialRecords, all recorded by default).
+    ``recording``: a runtime.recording.Recording the broker writes its trial to.
     """
     # Here, not at the top: starting processes (the rest of this module) needs none of these.
     from runtime.agent import AgentNode
@@ -386,7 +387,8 @@ async def run_in_process(s: Scenario, *, robots_per_node: int | None = None, clo
     try:
         broker = Broker(router, s, run, clock=clock, time_scale=time_scale, join_timeout=join_timeout,
                         step_timeout=step_timeout,
-                        record_trials=s.trials if record_trials is None else record_trials)
+                        record_trials=s.trials if record_trials is None else record_trials,
+                        recording=recording)
         nodes = []
         for first in range(0, s.robots, per):
             client = open_session(client_config([endpoint]))

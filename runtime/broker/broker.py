@@ -105,7 +105,7 @@ class Broker(Admission, Incoming, Outgoing, VirtualClock, WallClock, Failures):
                  on_event: Callable[[str, Any], None] | None = None,
                  log: Callable[[str], None] | None = None,
                  roster: dict[str, tuple[int, ...] | None] | None = None,
-                 state_rate: float | None = DEFAULT_RATE) -> None:
+                 state_rate: float | None = DEFAULT_RATE, recording=None) -> None:
         if clock not in CLOCKS:
             raise ValueError(f"clock must be one of {', '.join(CLOCKS)}, got {clock!r}")
         if not (time_scale > 0 and math.isfinite(time_scale)):
@@ -155,6 +155,8 @@ class Broker(Admission, Incoming, Outgoing, VirtualClock, WallClock, Failures):
         # The state stream for viewers (runtime.state_stream): None turns it off.
         self.state_rate = state_rate
         self._state: StateStream | None = None
+        # --record run.mcap: a runtime.recording.Recording of its trial, written tick by tick.
+        self.recording = recording
         empty = np.zeros(0, dtype=np.int64)
         self._heard_pairs = (empty, empty)  # (requester, responder) heard in time this tick
 
@@ -268,12 +270,14 @@ class Broker(Admission, Incoming, Outgoing, VirtualClock, WallClock, Failures):
         down_at_start = set(self.failed)
         first_event = len(self.failures)
         ticks = steps
+        rec = self.recording if self.recording is not None and self.recording.trial == trial else None
+        recorded_events = len(self.failures)
         for t in range(steps):
             self._tick = t
             self._now = (trial, t)
             next_start = await run_tick(trial, t, next_start)
             shown = self._state is not None and self._state.due(t == steps - 1)
-            if shown:  # the viewers see the state every robot decided on
+            if shown or rec is not None:  # the viewers see the state every robot decided on
                 start_pos, start_tpos = self._pos.copy(), self._tpos.copy()
             if self.failed:  # failed robots stop where they are
                 down = np.flatnonzero(~self._alive)
@@ -291,6 +295,9 @@ class Broker(Admission, Incoming, Outgoing, VirtualClock, WallClock, Failures):
                 target_track[t + 1] = self._tpos
             if shown:
                 self._show(trial, t, start_pos, start_tpos, obs[:t + 1], cov[:t + 1])
+            if rec is not None:
+                recorded_events = self._record_tick(rec, t, start_pos, start_tpos, obs[:t + 1],
+                                                    cov[:t + 1], recorded_events)
             self.on_event("tick", (trial, t + 1, steps))
             if self._no_robot_can_return():  # nothing is tracking any more: stop here
                 ticks = t + 1
@@ -303,10 +310,29 @@ class Broker(Admission, Incoming, Outgoing, VirtualClock, WallClock, Failures):
         failed = down_at_start | {e["robot"] for e in events if e["reason"] != "resumed"}
         if record:
             robot_track, target_track = robot_track[:ticks + 1], target_track[:ticks + 1]
+        if rec is not None:
+            for event in self.failures[recorded_events:]:
+                rec.failure(event)
+            rec.state(ticks, self._pos, self._tpos, alive=self._alive, flush=False)
+            rec.end(ticks, 100.0 * float(obs[:ticks].mean()), 100.0 * float(cov[:ticks].mean()),
+                    dict(zip(STAT_NAMES, self._stats.tolist(), strict=True)))
         return TrialRecord(trial, obs[:ticks], cov[:ticks], self._stats.copy(), robot_track,
                            target_track, time.perf_counter() - started, ticks=ticks,
                            failures=events, robots_failed=len(failed),
                            robots_live_at_end=int(self._alive.sum()))
+
+    def _record_tick(self, rec, t: int, pos: np.ndarray, tpos: np.ndarray, obs: np.ndarray,
+                     cov: np.ndarray, recorded_events: int) -> int:
+        """Write state ``t`` (positions at the tick's start, the links heard in it), the
+        failures since the last tick and the metrics of state ``t + 1`` to the recording, and
+        flush it; return how many failure events are written."""
+        for event in self.failures[recorded_events:]:
+            rec.failure(event)
+        rec.state(t, pos, tpos, heard=self._heard_pairs, alive=self._alive, flush=False)
+        rec.metrics(t + 1, obs[-1], cov[-1], 100.0 * float(obs.mean()), 100.0 * float(cov.mean()),
+                    dict(zip(STAT_NAMES, self._stats.tolist(), strict=True)))
+        rec.flush()
+        return len(self.failures)
 
     def _show(self, trial: int, t: int, pos: np.ndarray, tpos: np.ndarray, obs: np.ndarray,
               cov: np.ndarray) -> None:
