@@ -23,12 +23,20 @@ COMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
+# Commands that stop within a second of Ctrl-C or SIGTERM at any moment (cli.stopping).
+STOPPED_AT_ONCE = ("agent", "view")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Dispatch to a subcommand or run a mission; returns the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
         if argv and argv[0] in COMMANDS:
             module, _ = COMMANDS[argv[0]]
+            if argv[0] in STOPPED_AT_ONCE:
+                from cli.stopping import stopper
+
+                stopper(f"launch.py {argv[0]}")
             return importlib.import_module(module).main(argv[1:])
         from cli.mission import run_mission
 

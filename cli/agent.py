@@ -10,7 +10,8 @@ interpreters otherwise). A command says each outcome once, however many processe
 the children report their last word to the parent, which merges the same outcome of several
 children into one line (their robots together). Exit status: 0 after End("done"), 1 on a run
 error (rejected, the broker gone, the link lost, all of its robots failed, the mission aborted),
-2 on bad flags.
+2 on bad flags, 130 / 143 when stopped by Ctrl-C / SIGTERM (within a second, at any moment:
+cli.stopping). On success it says so in one line (robots, ticks, commands sent).
 """
 
 from __future__ import annotations
@@ -23,13 +24,16 @@ import select
 import signal
 import subprocess
 import sys
+import threading
 from typing import Any
 
 import zenoh
 
 import cli.single_thread  # noqa: F401  (before numpy loads: no OpenBLAS thread, so forking is safe)
+from cli import stopping
 from cli.parsing import OneLineParser, add_version, parse_ids, valid_name
 from cli.security import add_agent_flags, agent_settings
+from cli.stopping import GRACE_S, Stopper
 from runtime import wire
 from runtime.agent import AgentError, AgentNode, warm_up
 from runtime.broker.records import id_ranges
@@ -68,8 +72,13 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str]) -> int:
-    """``launch.py agent``: exit 0 after End("done"), 1 on a run error, 2 on bad flags."""
+    """``launch.py agent``: exit 0 after End("done"), 1 on a run error, 2 on bad flags,
+    130 / 143 when stopped."""
     args = parser().parse_args(argv)
+    # A supervised process (launch.py's own agents, a command's children) stops quietly:
+    # its parent says what happened.
+    stopper = stopping.stopper("launch.py agent")
+    stopper.quiet = args.exit_with_parent or args.status_fd is not None
     try:
         ids = parse_ids(args.ids)
     except ValueError as exc:
@@ -104,14 +113,30 @@ def main(argv: list[str]) -> int:
     if len(chunks) == 1:
         if args.node is None and args.user is not None:
             args.node = args.user  # the node name an access-control grant names
-        return asyncio.run(_agent_main(args, ids, _reporter(args.status_fd)))
-    return _run_forked(args, chunks)
+        return _run(args, ids, _reporter(args.status_fd, hide_done=args.exit_with_parent), stopper)
+    return _run_forked(args, chunks, stopper)
 
 
-def _reporter(fd: int | None):
-    """How this process tells its last word: on stderr, or as a JSON line to its parent."""
+def _run(args: argparse.Namespace, ids: list[int], report, stopper: Stopper) -> int:
+    """The robots ``ids`` in this process; the exit status."""
+    try:
+        code = asyncio.run(_agent_main(args, ids, report, stopper))
+    except (KeyboardInterrupt, asyncio.CancelledError):
+        code = 1
+    if stopper.signum is not None:
+        stopper.exit_now()  # the session is closed; an interpreter's teardown takes a second
+    stopper.detach()
+    return code
+
+
+def _reporter(fd: int | None, hide_done: bool = False):
+    """How this process tells its last word: on stderr, or as a JSON line to its parent.
+    ``hide_done``: success goes unsaid (launch.py's own agents: the mission prints the summary)."""
     if fd is None:
-        return lambda report: print(PREFIX + _text(report), file=sys.stderr, flush=True)
+        def say(report: dict[str, Any]) -> None:
+            if not (hide_done and report["group"] == "done"):
+                print(PREFIX + _text(report), file=sys.stderr, flush=True)
+        return say
 
     def report(record: dict[str, Any]) -> None:
         os.write(fd, (json.dumps(record) + "\n").encode())
@@ -120,7 +145,8 @@ def _reporter(fd: int | None):
 
 def _text(report: dict[str, Any]) -> str:
     robots = report["robots"]
-    return report["template"] if robots is None else report["template"].format(robots=id_ranges(robots))
+    values = report.get("values", {})
+    return report["template"] if robots is None else report["template"].format(robots=id_ranges(robots), **values)
 
 
 def _threads() -> int:
@@ -130,7 +156,7 @@ def _threads() -> int:
         return -1
 
 
-def _run_forked(args: argparse.Namespace, chunks: list[list[int]]) -> int:
+def _run_forked(args: argparse.Namespace, chunks: list[list[int]], stopper: Stopper) -> int:
     """One warm parent, one forked child per chunk of ids; return the worst exit status.
 
     Forking is safe here because this process has no Zenoh session and no other thread
@@ -143,7 +169,7 @@ def _run_forked(args: argparse.Namespace, chunks: list[list[int]]) -> int:
     sys.stderr.flush()
     read_end, write_end = os.pipe()
     if _threads() != 1:
-        return _run_spawned(args, chunks, read_end, write_end)
+        return _run_spawned(args, chunks, read_end, write_end, stopper)
     children: list[int] = []
     for chunk in chunks:
         pid = os.fork()
@@ -151,21 +177,20 @@ def _run_forked(args: argparse.Namespace, chunks: list[list[int]]) -> int:
             code = 1
             try:
                 os.close(read_end)
+                stopper.quiet = True  # the parent says it once
                 die_with_parent()
-                code = asyncio.run(_agent_main(args, chunk, _reporter(write_end)))
-            except KeyboardInterrupt:
-                code = 130
+                code = _run(args, chunk, _reporter(write_end), stopper)
             finally:
                 sys.stdout.flush()
                 sys.stderr.flush()
                 os._exit(code)
         children.append(pid)
     os.close(write_end)
-    return _supervise(children, read_end)
+    return _supervise(children, read_end, stopper)
 
 
 def _run_spawned(args: argparse.Namespace, chunks: list[list[int]], read_end: int,
-                 write_end: int) -> int:
+                 write_end: int, stopper: Stopper) -> int:
     base = [sys.executable, sys.argv[0], "agent", "--run-id", args.run_id,
             "--join-timeout", repr(args.join_timeout), "--link-grace", repr(args.link_grace),
             "--exit-with-parent", "--status-fd", str(write_end)]
@@ -181,22 +206,38 @@ def _run_spawned(args: argparse.Namespace, chunks: list[list[int]], read_end: in
     procs = [subprocess.Popen(base + ["--ids", ",".join(map(str, chunk))], pass_fds=(write_end,))
              for chunk in chunks]
     os.close(write_end)
-    return _supervise([p.pid for p in procs], read_end)
+    return _supervise([p.pid for p in procs], read_end, stopper)
 
 
-def _supervise(children: list[int], reports: int) -> int:
+def _supervise(children: list[int], reports: int, stopper: Stopper) -> int:
     """Wait for the children, saying their outcomes once each (merged); pass SIGTERM/SIGINT
-    on to them (by pid)."""
-    def forward(signum: int, _frame: Any) -> None:
+    on to them (by pid), say it in one line, and if they have not exited after the grace
+    period, SIGKILL them and exit."""
+    def send(signum: int) -> None:
         for pid in children:
             try:
-                os.kill(pid, signal.SIGTERM)
+                os.kill(pid, signum)
             except ProcessLookupError:
                 pass
 
+    def last_resort() -> None:
+        send(signal.SIGKILL)
+        stopper.exit_now()
+
+    def forward(signum: int, _frame: Any) -> None:
+        send(signal.SIGTERM)
+        if stopper.signum is None:
+            stopper.signum = signum
+            stopper.say()
+            timer = threading.Timer(2 * GRACE_S, last_resort)  # the children take GRACE_S
+            timer.daemon = True
+            timer.start()
+
     signal.signal(signal.SIGTERM, forward)
     signal.signal(signal.SIGINT, forward)
-    _say_merged(reports)
+    if stopper.signum is not None:  # a signal came while the children were being started
+        send(signal.SIGTERM)
+    _say_merged(reports, hide_done=stopper.quiet)
     worst = 0
     for pid in children:
         while True:
@@ -208,13 +249,15 @@ def _supervise(children: list[int], reports: int) -> int:
         code = os.waitstatus_to_exitcode(status)
         code = 128 - code if code < 0 else code  # killed by signal N -> 128 + N
         worst = max(worst, code)
+    if stopper.signum is not None:
+        stopper.exit_now()  # the children are gone; an interpreter's teardown takes a second
     return worst
 
 
 MERGE_WINDOW_S = 0.2  # children's outcomes that come this close together are said as one line
 
 
-def _say_merged(fd: int) -> None:
+def _say_merged(fd: int, hide_done: bool = False) -> None:
     """Read the children's reports until every child closed the pipe; print each outcome
     once, the robots of the children that reported it merged."""
     groups: dict[str, dict[str, Any]] = {}
@@ -223,7 +266,7 @@ def _say_merged(fd: int) -> None:
         while True:
             ready, _, _ = select.select([pipe], [], [], MERGE_WINDOW_S)
             if not ready:
-                _print_groups(groups)
+                _print_groups(groups, hide_done)
                 continue
             chunk = pipe.read(65536)
             if not chunk:
@@ -235,12 +278,16 @@ def _say_merged(fd: int) -> None:
                 group = groups.setdefault(report["group"], report)
                 if group is not report and report["robots"] is not None:
                     group["robots"] = sorted(set(group["robots"]) | set(report["robots"]))
-    _print_groups(groups)
+                    if "values" in group:  # "done": commands add up, ticks are the most any sent
+                        group["values"]["commands"] += report["values"]["commands"]
+                        group["values"]["ticks"] = max(group["values"]["ticks"], report["values"]["ticks"])
+    _print_groups(groups, hide_done)
 
 
-def _print_groups(groups: dict[str, dict[str, Any]]) -> None:
+def _print_groups(groups: dict[str, dict[str, Any]], hide_done: bool = False) -> None:
     for report in groups.values():
-        print(PREFIX + _text(report), file=sys.stderr, flush=True)
+        if not (hide_done and report["group"] == "done"):
+            print(PREFIX + _text(report), file=sys.stderr, flush=True)
     groups.clear()
 
 
@@ -248,10 +295,8 @@ def _error(template: str, robots: list[int] | None = None, group: str | None = N
     return {"template": "error: " + template, "robots": robots, "group": group or template}
 
 
-async def _agent_main(args: argparse.Namespace, ids: list[int], report) -> int:
-    loop = asyncio.get_running_loop()
-    main_task = asyncio.current_task()
-    loop.add_signal_handler(signal.SIGTERM, main_task.cancel)
+async def _agent_main(args: argparse.Namespace, ids: list[int], report, stopper: Stopper) -> int:
+    stopper.attach(asyncio.get_running_loop(), asyncio.current_task())
     try:
         connect_timeout = args.join_timeout if args.connect_timeout is None else args.connect_timeout
         extra, tls, credentials = args.security
@@ -264,6 +309,8 @@ async def _agent_main(args: argparse.Namespace, ids: list[int], report) -> int:
                    for e in args.connect]
         report(_error(f"{'; '.join(reasons)} ({exc})"))
         return 1
+    except asyncio.CancelledError:
+        return stopper.code
     try:
         node = AgentNode(session, args.run_id, ids, node=args.node, join_timeout=args.join_timeout,
                          link_grace=args.link_grace,
@@ -273,13 +320,16 @@ async def _agent_main(args: argparse.Namespace, ids: list[int], report) -> int:
         report(_error(exc.template, exc.robots, exc.group))
         return 1
     except asyncio.CancelledError:
-        return 130
+        return stopper.code
     finally:
         session.close()
     if reason != "done":
         text = f"mission aborted by the broker: {reason}"
         report({"template": text, "robots": None, "group": text})
         return 1
+    report({"template": "done: robot(s) {robots} ran to the end, {ticks} tick(s), {commands} command(s) sent",
+            "robots": node.robots, "group": "done",
+            "values": {"ticks": node.ticks_run, "commands": node.commands_sent}})
     return 0
 
 

@@ -4,19 +4,23 @@
     python launch.py view --connect tcp/HOST:7447 --user viewer --password-file FILE   # under --grant viewer=view
 
 Prints the page's URL on its first line, then serves until Ctrl-C (or, with
-``--exit-after-end``, shortly after the mission ends). Exit status: 0, 1 if it cannot reach
-the broker's router, 2 on bad flags, 130 when stopped.
+``--exit-after-end``, shortly after the mission ends or its broker is gone). It says on
+stderr, one line each, when the mission ends and when the broker goes before it did. Exit
+status: 0, 1 if it cannot reach the broker's router (or, with ``--exit-after-end``, the broker
+went before the mission ended), 2 on bad flags, 130 / 143 when stopped by Ctrl-C / SIGTERM
+(within a second, at any moment: cli.stopping).
 """
 
 from __future__ import annotations
 
 import argparse
 import asyncio
-import signal
 import sys
 
+from cli import stopping
 from cli.parsing import OneLineParser, valid_name
 from cli.security import add_agent_flags, agent_settings
+from cli.stopping import Stopper
 from runtime import wire
 from runtime.local import die_with_parent
 from runtime.security import SecurityError, explain_connect_failure
@@ -50,6 +54,8 @@ def parser() -> argparse.ArgumentParser:
 def main(argv: list[str]) -> int:
     """``launch.py view``: returns the exit status."""
     args = parser().parse_args(argv)
+    stopper = stopping.stopper("launch.py view")
+    stopper.quiet = args.exit_with_parent
     if not valid_name(args.run_id):
         print(f"launch.py view: error: --run-id must match {wire.NAME_PATTERN}, got {args.run_id!r}",
               file=sys.stderr)
@@ -71,16 +77,24 @@ def main(argv: list[str]) -> int:
     if args.exit_with_parent:
         die_with_parent()
     try:
-        return asyncio.run(_serve(args, config, tls, credentials))
-    except KeyboardInterrupt:
-        return 130
+        code = asyncio.run(_serve(args, config, tls, credentials, stopper))
+    except (KeyboardInterrupt, asyncio.CancelledError):
+        code = 1
+    if stopper.signum is not None:
+        stopper.exit_now()  # the session is closed; an interpreter's teardown takes a second
+    stopper.detach()
+    return code
 
 
-async def _serve(args: argparse.Namespace, config, tls, credentials) -> int:
-    main_task = asyncio.current_task()
-    asyncio.get_running_loop().add_signal_handler(signal.SIGTERM, main_task.cancel)
+GONE = "the broker is gone"  # StateFeed.status begins so when the broker went before the end
+
+
+async def _serve(args: argparse.Namespace, config, tls, credentials, stopper: Stopper) -> int:
+    stopper.attach(asyncio.get_running_loop(), asyncio.current_task())
     try:
         session = await asyncio.to_thread(open_session, config)
+    except asyncio.CancelledError:
+        return stopper.code
     except TransportError as exc:
         reasons = [explain_connect_failure(e, tls=tls, credentials=credentials) for e in args.connect]
         print(f"launch.py view: error: {'; '.join(reasons)} ({exc})", file=sys.stderr)
@@ -95,17 +109,31 @@ async def _serve(args: argparse.Namespace, config, tls, credentials) -> int:
                   f"({exc.strerror or exc})", file=sys.stderr)
             return 1
         print(f"live view of run {args.run_id}: {url}", flush=True)
+        code = 0
         async with asyncio.TaskGroup() as group:
             follow = group.create_task(feed.run())
-            if args.exit_after_end:
-                seen = -1
-                while feed.state is None or feed.state.status != "ended":
-                    seen = await feed.changed(seen, 3600.0)
-                await asyncio.sleep(LINGER_AFTER_END_S)
-                follow.cancel()
-        return 0
+            said = ""
+            seen = -1
+            while True:  # say each ending once; with --exit-after-end, stop at it
+                seen = await feed.changed(seen, 3600.0)
+                status = feed.status
+                ended = feed.state is not None and feed.state.status == "ended"
+                if status == said or not (ended or status.startswith(GONE)):
+                    continue
+                said = status
+                if ended:
+                    print(f"launch.py view: {status}", file=sys.stderr, flush=True)
+                else:
+                    print(f"launch.py view: error: {status}; the page shows the last state it got",
+                          file=sys.stderr, flush=True)
+                if args.exit_after_end:
+                    code = 0 if ended else 1
+                    await asyncio.sleep(LINGER_AFTER_END_S)
+                    follow.cancel()
+                    break
+        return code
     except asyncio.CancelledError:
-        return 130
+        return stopper.code
     finally:
         if runner is not None:
             await runner.cleanup()

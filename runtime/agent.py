@@ -96,6 +96,9 @@ class AgentNode:
         # is complete (one loop turn earlier than the call_soon flush).
         self._expected: dict[tuple[type, int, int], int] = {}
         self._virtual = True
+        self.commands_sent = 0  # command entries published, over every trial
+        self.ticks_run = 0  # ticks (of every trial) for which this node sent commands
+        self._last_command = (-1, -1)
 
     async def run(self) -> str:
         """Join and drive the robots until the mission ends; return End's reason ("done")."""
@@ -369,6 +372,10 @@ class AgentNode:
             msg = wire.Responses(trial=trial, tick=tick, responses=list(merged.values()))
         else:
             msg = wire.Commands(trial=trial, tick=tick, commands=entries)
+            self.commands_sent += len(entries)
+            if (trial, tick) != self._last_command:
+                self._last_command = (trial, tick)
+                self.ticks_run += 1
         self._up.put(wire.encode(msg))
 
 
