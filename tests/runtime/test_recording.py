@@ -156,3 +156,21 @@ def test_a_killed_broker_leaves_a_readable_file(tmp_path):
     assert sorted(got["/ldrt/robots"]) == list(range(ticks))
     for t in range(ticks):
         assert np.array_equal(xy(got["/ldrt/robots"][t]), run.robot_positions[0][t]), t
+
+
+def test_the_foxglove_layout_shows_topics_and_fields_the_file_has():
+    import json
+    import re
+
+    from runtime.recording import METRICS
+
+    layout = json.loads((ROOT / "docs" / "recording-foxglove-layout.json").read_text())
+    panels = layout["configById"]
+    three_d = next(v for k, v in panels.items() if k.startswith("3D!"))
+    assert set(three_d["topics"]) <= set(TOPICS) and "/ldrt/markers" in three_d["topics"]
+    fields = set(re.findall(r"^float64 (\w+)", METRICS, re.M))
+    plotted = [p["value"] for k, v in panels.items() if k.startswith("Plot!") for p in v["paths"]]
+    assert plotted and all(v.split(".", 1)[0] == "/ldrt/metrics" and v.split(".", 1)[1] in fields
+                           for v in plotted)
+    shown = json.dumps(layout["layout"])
+    assert all(name in shown for name in panels)  # every panel is placed
