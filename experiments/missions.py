@@ -299,13 +299,17 @@ async def serve_networked_mission(scenario: Scenario, listen: list[str], run: st
         from experiments.plots import plot_snapshot  # matplotlib: only when drawing
 
         s = scenario
-        upto = snapshot_steps(s)
+        # A mission stopped early (no robot left) has fewer ticks to show: what there was.
+        upto = min(snapshot_steps(s), records[0].robot_positions.shape[0] - 1)
         plot_snapshot(out_dir / f"snapshot.{snapshot_format}", records[0].robot_positions,
                       records[0].target_positions, s.sensing_radius, s.arena_size, upto=upto,
                       title=snapshot_title(s, upto, engine=f"networked, {clock} clock"))
     if animation is not None and records and records[0].robot_positions is not None:
+        shown = records[0].robot_positions.shape[0] - 1  # fewer when the mission stopped early
         animate(scenario, animation, records[0].robot_positions, records[0].target_positions,
-                engine=f"networked, {clock} clock", ticks=animation_ticks, failures=broker.failures)
+                engine=f"networked, {clock} clock",
+                ticks=shown if animation_ticks is None else min(animation_ticks, shown),
+                failures=broker.failures)
     emitter.emit("summary", summary=summary)
     return summary
 

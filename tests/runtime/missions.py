@@ -140,10 +140,12 @@ class Missions:
         """``launch.py view --connect ENDPOINT --port 0`` (its URL: ``wait_line("live view")``)."""
         return self._start("viewer", ["view", "--connect", endpoint, "--port", "0", *extra], None, env)
 
-    def plain_broker(self, endpoint: str, mission: list[str], out: Path, *extra: str) -> Process:
-        """``launch.py broker`` as a person runs it: no --events, its own lines on stderr."""
+    def plain_broker(self, endpoint: str, mission: list[str], out: Path, *extra: str,
+                     snapshot: bool = False) -> Process:
+        """``launch.py broker`` as a person runs it: no --events, its own lines on stderr
+        (``snapshot``: and its snapshot, the broker's default)."""
         argv = ["broker", "--listen", endpoint, *mission, "--out", str(out), "--no-progress",
-                "--no-snapshot", *extra]
+                *([] if snapshot else ["--no-snapshot"]), *extra]
         return self._start("broker", argv)
 
     def conformance(self, endpoint: str, ids: str, *extra: str, env=None) -> Process:

@@ -120,15 +120,17 @@ def test_a_response_claiming_targets_it_does_not_sense_costs_that_robot(missions
     assert summary["invalid_reasons"] == {"wrong_targets": 1}
 
 
-def test_a_run_whose_robots_all_fail_is_a_failed_run(missions, tmp_path):
+@pytest.mark.parametrize("snapshot", [False, True], ids=["no-snapshot", "snapshot"])
+def test_a_run_whose_robots_all_fail_is_a_failed_run(missions, tmp_path, snapshot):
     where = endpoint()
     out = tmp_path / "float32"
-    broker = missions.plain_broker(where, [*LOSSY[:6], "--duration", "60"], out, "--deadline", "0.5")
+    broker = missions.plain_broker(where, [*LOSSY[:6], "--duration", "60"], out, "--deadline", "0.5",
+                                   snapshot=snapshot)
     outsider = missions.conformance(where, "0-5", "--mistake", "float32")  # every coordinate rounded
     assert broker.wait(60) == 1
     assert outsider.wait(10) == 1
     errors = [line for line in broker.stderr if "error" in line]
-    assert len(errors) == 1, broker.stderr
+    assert len(errors) == 1 and not any("Traceback" in line for line in broker.stderr), broker.stderr
     assert errors[0].startswith("launch.py broker: error: the run failed: every robot failed in "
                                 "trial 0: robot(s) 0-5 rejected at trial 0 tick 0"), errors[0]
     summary = json.loads((out / "summary.json").read_text())
@@ -137,6 +139,7 @@ def test_a_run_whose_robots_all_fail_is_a_failed_run(missions, tmp_path):
     rows = list(csv.DictReader(open(out / "trials.csv")))
     assert rows[0]["ticks"] == "1" and rows[0]["robots_live_at_end"] == "0"
     assert any("the broker failed robot(s)" in line and "rejected" in line for line in outsider.stderr)
+    assert (out / "snapshot.png").exists() == snapshot  # what there was: the one tick run
 
 
 def test_a_slow_first_tick_does_not_cost_the_robots(missions, tmp_path):
