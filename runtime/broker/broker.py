@@ -141,6 +141,9 @@ class Broker(Admission, Incoming, Outgoing, VirtualClock, WallClock, Failures):
         self.failed: dict[int, str] = {}  # robot id -> reason, while failed
         self._last_failure: dict[int, dict[str, Any]] = {}  # robot id -> its latest failure event
         self._rejected: dict[int, tuple[str, str]] = {}  # robot -> why its last entry was refused
+        # node -> (messages of this step that failed decoding, the first error): an agent whose
+        # robots are then failed as unresponsive is told why nothing valid came.
+        self._undecodable: dict[str, tuple[int, str]] = {}
         self.abort_reason: str | None = None  # set when no robot is left and none can come back
         self._now: tuple[int, int] | None = None  # (trial, tick) of the latest tick started
         self._alive = np.ones(scenario.robots, dtype=np.bool_)

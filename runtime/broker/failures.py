@@ -92,8 +92,14 @@ class Failures:
         """Fail robots whose deadline passed: ``rejected`` if their entries came but were
         refused (grouped by the check that refused them), ``unresponsive`` if nothing came."""
         silent = [r for r in robots if r not in self._rejected]
-        if silent:
-            self._fail(silent, "unresponsive", why)
+        by_node: dict[str, list[int]] = {}
+        for r in silent:
+            by_node.setdefault(self.owner.get(r, ""), []).append(r)
+        for name, group in by_node.items():
+            count, error = self._undecodable.pop(name, (0, ""))
+            garbled = (f"; {count} message(s) from its node {name} failed decoding, the first: "
+                       f"{error}") if count else ""
+            self._fail(group, "unresponsive", why + garbled)
         by_reason: dict[str, list[int]] = {}
         for r in robots:
             if r in self._rejected:

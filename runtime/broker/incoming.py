@@ -97,6 +97,10 @@ class Incoming:
         try:
             msg = wire.decode_up(payload)
         except wire.DecodeErrors as exc:
+            name = wire.node_of_up_key(self.run_id, key)
+            if name in self.nodes:  # said in the Failed detail if its robots then miss the step
+                count = self._undecodable.get(name, (0, ""))[0] + 1
+                self._undecodable[name] = (count, self._undecodable.get(name, (0, str(exc)))[1])
             return self._invalid("undecodable", str(exc))
         if key == wire.join_key(self.run_id):
             if type(msg) is not wire.Join:
@@ -312,6 +316,7 @@ class Incoming:
         step = Step(kind, trial, tick, set(owing))
         self._step = step
         self._rejected.clear()
+        self._undecodable.clear()
         inbox = self._inbox
         if not step.pending:  # nobody owes anything: still let the loop breathe each step
             await asyncio.sleep(0)

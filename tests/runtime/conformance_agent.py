@@ -42,7 +42,8 @@ except ImportError:
     unpack = msgspec.msgpack.decode
 
 SCHEMA = 4
-MISTAKES = ("none", "float32", "bad-entry", "empty-responses", "slow-first-tick", "wrong-targets")
+MISTAKES = ("none", "float32", "bad-entry", "empty-responses", "slow-first-tick", "wrong-targets",
+            "undecodable")
 SLOW_FIRST_TICK_S = 3.0  # longer than the tests' deadline, shorter than the first one
 
 
@@ -239,7 +240,9 @@ def mission(up, inbox: queue.Queue, welcome: dict, ids: list[int], mistake: str)
                     if sent == tick:  # this tick's report (a memory-less agent uses no older one)
                         robot.neighbours[j] = (x, y)
                 heard.append(robot)
-            if not wall:  # virtual clock: this is all that arrived in time; decide now
+            if mistake == "undecodable" and tick >= 1:  # commands that break the schema: not a list
+                up.put(pack({"type": "commands", "trial": trial, "tick": tick, "commands": "none"}))
+            elif not wall:  # virtual clock: this is all that arrived in time; decide now
                 send_commands(up, heard, scenario, trial, tick)
         elif t == "failed":
             say(f"the broker failed robot(s) {msg['robots']} at trial {msg['trial']} tick "

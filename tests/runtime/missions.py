@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import os
 import queue
+import shlex
 import subprocess
 import sys
 import threading
@@ -24,6 +25,9 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 LAUNCH = str(ROOT / "launch.py")
 CONFORMANCE = str(Path(__file__).with_name("conformance_agent.py"))
+# The agent the conformance tests run, if not the built-in one: a command line (split as a
+# shell would), given --connect ENDPOINT --ids IDS [--run-id R] [--user NAME] after it.
+CONFORMANCE_ENV = "LDRT_CONFORMANCE_AGENT"
 QUIET = {**os.environ, "RUST_LOG": "off", "PYTHONUNBUFFERED": "1"}
 
 
@@ -114,8 +118,9 @@ class Missions:
     def __init__(self) -> None:
         self.processes: list[Process] = []
 
-    def _start(self, name: str, argv: list[str], host=None, env=None, program: str = LAUNCH) -> Process:
-        full = [sys.executable, program, *argv]
+    def _start(self, name: str, argv: list[str], host=None, env=None, program: str = LAUNCH,
+               python: bool = True) -> Process:
+        full = [sys.executable, program, *argv] if python else [program, *argv]
         kwargs = dict(stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                       text=True, env={**QUIET, **(env or {})}, cwd=str(ROOT))
         popen = host.popen(full, **kwargs) if host is not None else subprocess.Popen(full, **kwargs)
@@ -149,9 +154,17 @@ class Missions:
         return self._start("broker", argv)
 
     def conformance(self, endpoint: str, ids: str, *extra: str, env=None) -> Process:
-        """The agent written from docs/protocol.md alone (tests/runtime/conformance_agent.py)."""
-        return self._start(f"conformance agent {ids}", ["--connect", endpoint, "--ids", ids, *extra],
-                           env=env, program=CONFORMANCE)
+        """The agent written from docs/protocol.md alone (tests/runtime/conformance_agent.py),
+        or the command in $LDRT_CONFORMANCE_AGENT (docs/protocol.md, "Writing an agent in
+        another language"); a ``--mistake`` is always the built-in agent's (only it breaks
+        rules on purpose)."""
+        argv = ["--connect", endpoint, "--ids", ids, *extra]
+        command = os.environ.get(CONFORMANCE_ENV, "").strip()
+        if command and "--mistake" not in extra:
+            program, *rest = shlex.split(command)
+            return self._start(f"agent under test {ids}", [*rest, *argv], env=env, program=program,
+                               python=False)
+        return self._start(f"conformance agent {ids}", argv, env=env, program=CONFORMANCE)
 
     def close(self) -> None:
         """Kill (by pid) whatever is still running and reap it."""

@@ -2,7 +2,11 @@
 and a MessagePack codec) runs missions with the real broker: alone, beside ``launch.py agent``,
 with loss, latency, credentials, several trials and both clocks, and not one of its messages
 is invalid. Breaking a rule on purpose shows what the broker does then: it drops only the bad
-entry, fails only that robot, tells its node, and a run with no robot left fails loudly."""
+entry, fails only that robot, tells its node, and a run with no robot left fails loudly.
+
+``LDRT_CONFORMANCE_AGENT="COMMAND ARGS"`` runs the tests without a mistake against another
+agent (docs/protocol.md, "Writing an agent in another language"); what they check is the
+protocol's outcome (exit status, the broker's results, the words of the Failed notice)."""
 
 from __future__ import annotations
 
@@ -17,6 +21,7 @@ from runtime.local import free_port
 from tests.runtime.missions import CONFORMANCE
 
 pytestmark = pytest.mark.timeout(180)
+ROOT = Path(__file__).resolve().parents[2]
 
 LOSSY = ["--robots", "6", "--targets", "6", "--seed", "3", "--duration", "60", "--trials", "2",
          "--loss", "0.2", "--latency", "0.1", "--jitter", "0.3"]
@@ -56,6 +61,16 @@ def test_alone_with_credentials_loss_latency_and_two_trials(missions, tmp_path):
     assert summary["messages"]["invalid"] == 0, summary["invalid_reasons"]
     assert summary["status"] == "complete" and summary["trials"] == 2 and summary["deterministic"]
     assert summary["messages"]["requests_lost"] > 0 and summary["messages"]["responses_late"] > 0
+
+
+def test_the_tests_can_be_pointed_at_another_agent(missions, tmp_path, monkeypatch):
+    """$LDRT_CONFORMANCE_AGENT names the agent command; here launch.py agent stands in for it."""
+    import sys
+
+    monkeypatch.setenv("LDRT_CONFORMANCE_AGENT", f"{sys.executable} {ROOT / 'launch.py'} agent")
+    test_alone_with_credentials_loss_latency_and_two_trials(missions, tmp_path)
+    (agent,) = [p for p in missions.processes if p.name.startswith("agent under test")]
+    assert agent.popen.args[:3] == [sys.executable, str(ROOT / "launch.py"), "agent"]
 
 
 @pytest.mark.parametrize("clock", ["virtual", "wall"])
@@ -100,11 +115,31 @@ def test_one_bad_entry_costs_that_robot_only_and_its_node_is_told(missions, tmp_
     # one invalid entry, not the batch: robots 1 and 2 of the same message went on
     assert summary["invalid_reasons"] == {"wrong_position": 1}
     assert summary["status"] == "degraded" and not summary["deterministic"]
-    notices = [line for line in outsider.stderr if "the broker failed robot(s) [0]" in line]
-    assert len(notices) == 1 and "rejected" in notices[0], outsider.stderr
+    # Told: what it shows of the Failed notice carries the protocol's words (reason, check).
+    notices = [line for line in outsider.stderr if "rejected" in line]
+    assert len(notices) == 1 and "wrong_position" in notices[0], outsider.stderr
     rows = list(csv.DictReader(open(out / "trials.csv")))
     assert [r["robots_failed"] for r in rows] == ["1", "1"] and rows[0]["failures"] == "0@0:rejected"
     assert rows[1]["failures"] == "" and int(rows[1]["robots_live_at_end"]) == 5
+
+
+def test_an_undecodable_message_is_named_in_the_failed_notice(missions, tmp_path):
+    """Its robots are unresponsive (nothing valid came), and the notice says why."""
+    where = endpoint()
+    broker = missions.broker(where, LOSSY, tmp_path / "undecodable", "--deadline", "0.5")
+    broker.wait_event(lambda e: e.get("event") == "listening", 30)
+    outsider = missions.conformance(where, "0-2", "--mistake", "undecodable")  # from tick 1 on
+    ours = missions.agent(where, "3-5")
+    summary = broker.summary()
+    assert broker.wait(30) == 0 and ours.wait(10) == 0 and outsider.wait(10) == 1
+    unresponsive = [f for f in summary["failures"] if f["reason"] != "disconnected"]  # it left then
+    assert [(f["robot"], f["reason"], f["tick"]) for f in unresponsive] == [
+        (r, "unresponsive", 1) for r in (0, 1, 2)]
+    detail = unresponsive[0]["detail"]
+    assert "1 message(s) from its node" in detail and "failed decoding" in detail, detail
+    assert summary["invalid_reasons"] == {"undecodable": 1}
+    # What the node was told (the Failed message's detail, as the agent shows it) says it too.
+    assert any("unresponsive" in line and "failed decoding" in line for line in outsider.stderr)
 
 
 def test_a_response_claiming_targets_it_does_not_sense_costs_that_robot(missions, tmp_path):
@@ -138,7 +173,7 @@ def test_a_run_whose_robots_all_fail_is_a_failed_run(missions, tmp_path, snapsho
     assert summary["robots_failed"] == 6
     rows = list(csv.DictReader(open(out / "trials.csv")))
     assert rows[0]["ticks"] == "1" and rows[0]["robots_live_at_end"] == "0"
-    assert any("the broker failed robot(s)" in line and "rejected" in line for line in outsider.stderr)
+    assert any("rejected" in line and "wrong_position" in line for line in outsider.stderr)
     assert (out / "snapshot.png").exists() == snapshot  # what there was: the one tick run
 
 
