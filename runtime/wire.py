@@ -48,6 +48,7 @@ from world.config import (
     ATTRACTIONS,
     DENSITY_AREAS,
     DYNAMICS,
+    RADIOS,
     SEARCH_WALLS,
     STRATEGIES,
     TARGET_SPEEDS,
@@ -367,6 +368,7 @@ def json_schema() -> str:
     # name the allowed values here so an implementer in another language sees them.
     for name, values in SCENARIO_ENUMS.items():
         components["Scenario"]["properties"][name]["enum"] = list(values)
+    components["NetworkModel"]["properties"]["radio"]["enum"] = list(RADIOS)
     document = {
         "$schema": "https://json-schema.org/draft/2020-12/schema",
         "title": f"LDRT broker/agent wire protocol, schema version {SCHEMA_VERSION}",

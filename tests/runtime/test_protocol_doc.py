@@ -20,3 +20,53 @@ async def test_the_worked_tick_in_protocol_md_is_what_the_wire_carries():
     messages = await capture()
     assert [key.rsplit("/", 1)[-1] for key, _ in messages] == ["down", "up"] * 3
     assert shown == markdown(messages).strip(), "rerun python tests/runtime/worked_tick.py into protocol.md"
+
+
+def test_the_state_stream_is_in_the_key_table_and_the_schema():
+    import json
+
+    from cli.schema import full_schema
+    from runtime.state_stream import state_key
+
+    text = DOC.read_text()
+    table = text[text.index("## Key expressions"):text.index("## Robot ids")]
+    assert f"| `{state_key('<run>')}` |" in table
+    schema = json.loads(full_schema())
+    assert schema["x-state-stream"]["key"] == state_key("<run>")
+    assert "State" in schema["$defs"] and schema["x-state-stream"]["message"] == {"$ref": "#/$defs/State"}
+
+
+def test_every_string_field_of_the_scenario_has_its_enum_in_the_schema():
+    import json
+
+    from runtime.wire import json_schema
+    from world.config import RADIOS
+
+    defs = json.loads(json_schema())["$defs"]
+    assert defs["NetworkModel"]["properties"]["radio"]["enum"] == list(RADIOS)
+    for struct in ("Scenario", "NetworkModel"):
+        for name, field in defs[struct]["properties"].items():
+            if field.get("type") == "string":
+                assert "enum" in field, f"{struct}.{name}"
+
+
+def test_the_derived_numbers_the_page_uses_are_defined_on_it():
+    from world.config import Scenario
+
+    text = " ".join(DOC.read_text().split())
+    for definition in ("`scenario.steps = round(duration / dt)`",
+                       "`search_leg_steps = max(1, round(search_leg / dt))`",
+                       "`legs = steps // search_leg_steps + 1`"):
+        assert definition in text, definition
+    s = Scenario(duration=95.0, dt=0.5, search_leg=7.25)  # the definitions are the code's
+    assert s.steps == round(95.0 / 0.5) and s.search_leg_steps == max(1, round(7.25 / 0.5))
+    assert s.search_legs == s.steps // s.search_leg_steps + 1
+
+
+def test_the_failed_rule_says_what_follows_on_each_clock():
+    text = DOC.read_text()
+    section = text[text.index("## Failures, and the Failed message"):text.index("## Validation")]
+    assert "sends\nnothing for those robots (wall clock: only their `Sensing`" not in section  # the old, contradicting rule
+    assert "**Final**" in section and "**Not final**" in section and "No message says so" in section
+    ending = text[text.index("## Ending"):text.index("## The state stream")]
+    assert "the broker is gone" in ending and "the link is down" in ending and "refuses" in ending
