@@ -129,12 +129,17 @@ def _run(args: argparse.Namespace, ids: list[int], report, stopper: Stopper) -> 
     return code
 
 
+# Outcomes the broker decided: launch.py's own agents leave them to the mission's lines.
+SAID_BY_THE_MISSION = ("done", "aborted")
+
+
 def _reporter(fd: int | None, hide_done: bool = False):
     """How this process tells its last word: on stderr, or as a JSON line to its parent.
-    ``hide_done``: success goes unsaid (launch.py's own agents: the mission prints the summary)."""
+    ``hide_done``: the broker's outcomes (done, aborted) go unsaid (launch.py's own agents:
+    the mission prints the summary, or the broker's reason)."""
     if fd is None:
         def say(report: dict[str, Any]) -> None:
-            if not (hide_done and report["group"] == "done"):
+            if not (hide_done and report["group"] in SAID_BY_THE_MISSION):
                 print(PREFIX + _text(report), file=sys.stderr, flush=True)
         return say
 
@@ -286,7 +291,7 @@ def _say_merged(fd: int, hide_done: bool = False) -> None:
 
 def _print_groups(groups: dict[str, dict[str, Any]], hide_done: bool = False) -> None:
     for report in groups.values():
-        if not (hide_done and report["group"] == "done"):
+        if not (hide_done and report["group"] in SAID_BY_THE_MISSION):
             print(PREFIX + _text(report), file=sys.stderr, flush=True)
     groups.clear()
 
@@ -325,7 +330,7 @@ async def _agent_main(args: argparse.Namespace, ids: list[int], report, stopper:
         session.close()
     if reason != "done":
         text = f"mission aborted by the broker: {reason}"
-        report({"template": text, "robots": None, "group": text})
+        report({"template": text, "robots": None, "group": "aborted", "aborted": text})
         return 1
     report({"template": "done: robot(s) {robots} ran to the end, {ticks} tick(s), {commands} command(s) sent",
             "robots": node.robots, "group": "done",

@@ -140,8 +140,11 @@ def main(argv: list[str]) -> int:
         print(f"{prog}: error: {exc}", file=sys.stderr, flush=True)
         return 1
     except OSError as exc:  # the results folder failed under the run (disk full, removed)
-        print(f"{prog}: error: cannot write the results to {out}: {exc.strerror or exc}",
-              file=sys.stderr, flush=True)
+        message = f"cannot write the results to {out}: {exc.strerror or exc}"
+        if args.events:  # launch.py's mission says it, once
+            print(json.dumps({"event": "error", "error": message}), flush=True)
+        else:
+            print(f"{prog}: error: {message}", file=sys.stderr, flush=True)
         return 1
     except (KeyboardInterrupt, asyncio.CancelledError):
         if not args.events:  # under launch.py, its own line says it

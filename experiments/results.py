@@ -248,8 +248,12 @@ def read_summary(out_dir: str | os.PathLike) -> dict[str, Any] | None:
 
 def _write_json(path: Path, value: Any) -> None:
     tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(json_safe(value), indent=2) + "\n")
-    os.replace(tmp, path)
+    try:
+        tmp.write_text(json.dumps(json_safe(value), indent=2) + "\n")
+        os.replace(tmp, path)
+    except BaseException:  # a full disk: no half-written .tmp left behind
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def summarize(scenario: Scenario, engine: str, observation: list[float], coverage: list[float],

@@ -38,11 +38,15 @@ SCHEMA = "ldrt-sweep/2"
 def _write_atomic(path: Path, data: str | bytes) -> None:
     """Write ``path`` so that a reader (or a kill) sees the old file or the new one, whole."""
     tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as f:
-        f.write(data.encode() if isinstance(data, str) else data)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "wb") as f:
+            f.write(data.encode() if isinstance(data, str) else data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:  # a full disk: no half-written .tmp left behind
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def rows_checksum(values: list[tuple[str, str]]) -> str:

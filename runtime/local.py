@@ -307,6 +307,7 @@ def _parse_event(line: bytes) -> dict[str, Any] | None:
 async def _follow(broker: asyncio.subprocess.Process, children: _Children, bar, t0: float) -> dict[str, Any]:
     """Read the broker's events until its summary; fail fast if any child dies early."""
     summary: dict[str, Any] | None = None
+    error: str | None = None
     startup_s: float | None = None
     done_ticks = 0
     agents = [p for name, p in children.procs if name == "agents"]
@@ -339,6 +340,8 @@ async def _follow(broker: asyncio.subprocess.Process, children: _Children, bar, 
                                          f"{summary['out']})")
                 if summary is not None and code == 0:
                     break
+                if error is not None:  # it said why (--events): that is the mission's error
+                    raise NetworkedError(error)
                 raise NetworkedError(f"the broker exited with status {code} (see its error above)")
             event = _parse_event(line) or {}
             kind = event.get("event")
@@ -350,6 +353,8 @@ async def _follow(broker: asyncio.subprocess.Process, children: _Children, bar, 
                 done_ticks = tick
             elif kind == "summary":
                 summary = event["summary"]
+            elif kind == "error":
+                error = str(event.get("error"))
             reader = asyncio.ensure_future(broker.stdout.readline())
         # Agents exit on End; wait for them briefly (stop() kills stragglers).
         try:

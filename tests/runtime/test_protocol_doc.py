@@ -66,7 +66,8 @@ def test_the_derived_numbers_the_page_uses_are_defined_on_it():
 def test_the_failed_rule_says_what_follows_on_each_clock():
     text = DOC.read_text()
     section = text[text.index("## Failures, and the Failed message"):text.index("## Validation")]
-    assert "sends\nnothing for those robots (wall clock: only their `Sensing`" not in section  # the old, contradicting rule
+    old_rule = "sends\nnothing for those robots (wall clock: only their `Sensing`"  # contradicted "resumed"
+    assert old_rule not in section
     assert "**Final**" in section and "**Not final**" in section and "No message says so" in section
     ending = text[text.index("## Ending"):text.index("## The state stream")]
     assert "the broker is gone" in ending and "the link is down" in ending and "refuses" in ending
