@@ -127,6 +127,27 @@ def check_memory_of(sweeps: list[Sweep], jobs: int, limits: tuple[int, int | Non
         raise ConfigError(f"{sweep.path}: {exc} ({where or f'per worker, --jobs {jobs}'})") from None
 
 
+FIGURES_BYTES = 16 * 2**20  # the figures, the animations and the report, at most
+
+
+def disk_need_of(sweeps: list[Sweep], report: bool) -> int:
+    """Bytes the sets' results will take, roughly (a row and its series per trial, a file per
+    set), plus the figures and the report."""
+    rows = sum(c.scenario.trials for sweep in sweeps for c in sweep.configurations)
+    return 64 * 1024 * len(sweeps) + 2048 * rows + (FIGURES_BYTES if report else 0)
+
+
+def check_free_space(out: Path, sweeps: list[Sweep], report: bool) -> None:
+    """RunFolderError (one line) if ``out``'s disk has less room than the sets need."""
+    import shutil
+
+    free = shutil.disk_usage(out).free
+    need = disk_need_of(sweeps, report)
+    if free < need:
+        raise RunFolderError(f"--out {out}: {free / 2**20:.1f} MiB free, the sets need about "
+                             f"{need / 2**20:.1f} MiB")
+
+
 def main(argv: list[str] | None = None) -> int:
     """`launch.py reproduce`: returns the exit status (2 on bad input, 130 if interrupted)."""
     args = parser().parse_args(argv)
@@ -151,6 +172,7 @@ def main(argv: list[str] | None = None) -> int:
                 check_memory_of(sweeps, 1, (cluster.smallest_memory, None), cluster.numba_threads,
                                 "the smallest Dask worker's memory limit")
         writable_folder(out, "--out")
+        check_free_space(out, sweeps, not args.no_report)
         if not args.no_report:
             writable_folder(figures, "--figures")
             if report_path.is_dir():

@@ -26,6 +26,7 @@ import multiprocessing
 import platform
 import re
 import threading
+import time
 import uuid
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -92,6 +93,11 @@ class LocalProcesses:
         if kind is not None:
             for future in self._futures:
                 future.cancel()
+            # Let the executor drop the cancelled work before its workers are killed: Python
+            # 3.11's executor sets BrokenProcessPool on every pending item, and one already
+            # cancelled raises InvalidStateError on its thread (a traceback before our line).
+            self._executor.shutdown(wait=False, cancel_futures=True)
+            time.sleep(0.05)
             self._stop()
         self._executor.shutdown(wait=True, cancel_futures=True)
 

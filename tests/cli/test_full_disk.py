@@ -70,3 +70,17 @@ def test_a_mission_whose_disk_fills_says_it_once(small_disk, engine):
     assert said(err) == [f"launch.py: error: cannot write the results to {out}: No space left on "
                          "device"], err
     assert not list(out.glob("*.tmp")), list(out.iterdir())
+
+
+@pytest.mark.timeout(120)
+def test_reproduce_checks_the_free_space_before_it_runs(small_disk):
+    with open(small_disk / "filler", "wb") as f:  # leave about 1 MiB free
+        f.write(bytes(15 * 2**20))
+    out = small_disk / "r"
+    done = subprocess.run([sys.executable, str(ROOT / "launch.py"), "reproduce", "--quick",
+                           "--no-progress", "--out", str(out)],
+                          cwd=ROOT, capture_output=True, text=True, timeout=100)
+    assert done.returncode == 2, done.stderr
+    (line,) = done.stderr.splitlines()
+    assert line.startswith(f"launch.py reproduce: error: --out {out}: ") and "MiB free, the sets need about" in line
+    assert not list(out.rglob("*")) if out.exists() else True  # nothing written
