@@ -279,6 +279,8 @@ class AgentNode:
     def _on_failed(self, msg: wire.Failed) -> None:
         """The broker failed some of our robots: say so; stop when none is left for good."""
         ours = [r for r in msg.robots if r in self._robot_set]
+        if ours and all(r in self.failed and self.failed[r].reason == msg.reason for r in ours):
+            return  # told again (the broker repeats a notice to a node that came back)
         for r in ours:
             self.failed[r] = msg
         final = self._virtual or msg.reason == "disconnected"

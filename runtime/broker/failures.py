@@ -10,6 +10,7 @@ comes back). When no robot is left and none can come back the broker says why, i
 
 from __future__ import annotations
 
+import asyncio
 import time
 
 import zenoh
@@ -17,6 +18,8 @@ import zenoh
 from runtime import wire
 from runtime.broker.admission import Node
 from runtime.broker.records import id_ranges
+
+RETELL_S = (0.25, 0.5, 1.0, 2.0, 4.0)  # seconds after a node's return: its Failed notices again
 
 
 class Failures:
@@ -107,6 +110,17 @@ class Failures:
         for reason, group in by_reason.items():
             others = f"; the same for {len(group) - 1} more robot(s)" if len(group) > 1 else ""
             self._fail(group, "rejected", f"{why}; refused as {reason}: {self._rejected[group[0]][1]}{others}")
+
+    def _tell_failed_again(self, node: Node) -> None:
+        """A node whose session expired is back: tell it now, and again at RETELL_S after.
+
+        Its token can come back before its subscription to its down key has reached the
+        router again (a client re-declares both on reconnecting, in no guaranteed order), so
+        a single notice may reach nobody; an agent ignores a repeated one."""
+        self._tell_failed(node)
+        loop = asyncio.get_running_loop()
+        for delay in RETELL_S:
+            loop.call_later(delay, lambda: self.running and not self._ending and self._tell_failed(node))
 
     def _tell_failed(self, node: Node) -> None:
         """Send a node that came back the Failed notice of each of its failed robots."""

@@ -77,7 +77,7 @@ class Incoming:
             if node is None:
                 return
             if kind == ALIVE and node.left and self.running:
-                self._tell_failed(node)  # back after its session expired: say what became of it
+                self._tell_failed_again(node)  # back after its session expired: say what became of it
             if kind != GONE or node.left:
                 return
             if self._ending:  # after End: the token may overtake the node's Leave
