@@ -196,13 +196,27 @@ class _Cdr:
 
     def marker(self, ns: int, name: str, kind: int, xy: np.ndarray, scale, color) -> None:
         """visualization_msgs/Marker (ROS 2 Humble's fields) of ``kind`` through ``xy``."""
-        self.header(ns)
-        self.string(name)
-        self.pack("iii", 0, kind, 0)  # id, type, action ADD
-        self.f64(np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, *scale]))  # pose, scale
-        self.pack("ffff", *color)
-        self.pack("iI", 0, 0)  # lifetime 0: until replaced
-        self.pack("?", False)  # frame_locked
+        # The fields before ``points`` are the same every tick but the stamp, and their
+        # padding depends only on where the marker starts modulo 8: made once, stamp patched.
+        start = len(self.b)
+        key = (name, kind, tuple(scale), tuple(color), (start - 4) % 8)
+        made = _MARKER_HEADS.get(key)
+        if made is None:
+            head = _Cdr()
+            head.b += bytes((start - 4) % 8)
+            offset = len(head.b)
+            head._align(4)
+            stamp_at = len(head.b) - offset
+            head.header(0)
+            head.string(name)
+            head.pack("iii", 0, kind, 0)  # id, type, action ADD
+            head.f64(np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, *scale]))  # pose, scale
+            head.pack("ffff", *color)
+            head.pack("iI", 0, 0)  # lifetime 0: until replaced
+            head.pack("?", False)  # frame_locked
+            made = _MARKER_HEADS[key] = (bytes(head.b[offset:]), stamp_at)
+        self.b += made[0]
+        struct.pack_into("<iI", self.b, start + made[1], ns // 1_000_000_000, ns % 1_000_000_000)
         self.points(xy)
         self.b += _MARKER_TAIL
 
@@ -231,6 +245,7 @@ class _Cdr:
             self.pack(f"{len(counters)}q", *(int(v) for v in counters.values()))
 
 
+_MARKER_HEADS: dict[tuple, tuple[bytes, int]] = {}
 _tail = _Cdr()
 _tail.marker_tail()
 _MARKER_TAIL = bytes(_tail.b[4:])
