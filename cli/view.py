@@ -121,7 +121,9 @@ async def _serve(args: argparse.Namespace, config, tls, credentials, stopper: St
                 if status == said or not (ended or status.startswith(GONE)):
                     continue
                 said = status
-                if ended:
+                if args.exit_with_parent:  # launch.py --view: the mission says how it ended
+                    pass
+                elif ended:
                     print(f"launch.py view: {status}", file=sys.stderr, flush=True)
                 else:
                     print(f"launch.py view: error: {status}; the page shows the last state it got",
