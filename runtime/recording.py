@@ -397,6 +397,8 @@ def read_recording(path: Path | str, topics: Sequence[str] | None = None) -> Ite
     """(topic, log time ns, decoded ROS 2 message) of every message in file order, reading the
     file as a stream: a file cut short (a killed run) gives what it has up to its last
     complete chunk, without raising."""
+    from struct import error as StructError
+
     from mcap.exceptions import McapError
     from mcap.reader import NonSeekingReader
     from mcap_ros2.decoder import DecoderFactory
@@ -407,5 +409,7 @@ def read_recording(path: Path | str, topics: Sequence[str] | None = None) -> Ite
             for _, channel, message, decoded in reader.iter_decoded_messages(topics=topics,
                                                                              log_time_order=False):
                 yield channel.topic, message.log_time, decoded
-        except (McapError, EOFError, ValueError):
-            return  # the end of a cut file: what came before is complete
+        except (McapError, EOFError, ValueError, StructError):
+            # the end of a cut file (a record header cut short fails in struct.unpack): what
+            # came before is complete
+            return

@@ -46,6 +46,7 @@ import msgspec
 from world.config import (
     ACMOMMT_WEIGHTS,
     ATTRACTIONS,
+    DELAY_MODELS,
     DENSITY_AREAS,
     DYNAMICS,
     RADIOS,
@@ -371,6 +372,7 @@ def json_schema() -> str:
     for name, values in SCENARIO_ENUMS.items():
         components["Scenario"]["properties"][name]["enum"] = list(values)
     components["NetworkModel"]["properties"]["radio"]["enum"] = list(RADIOS)
+    components["NetworkModel"]["properties"]["delay_model"]["enum"] = list(DELAY_MODELS)
     document = {
         "$schema": "https://json-schema.org/draft/2020-12/schema",
         "title": f"LDRT broker/agent wire protocol, schema version {SCHEMA_VERSION}",
