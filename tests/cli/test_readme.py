@@ -21,3 +21,13 @@ def test_the_readme_example_is_what_the_command_prints(tmp_path):
                           timeout=150, cwd=ROOT)
     assert done.returncode == 0, done.stderr
     assert done.stdout.replace(str(tmp_path / "example"), "/tmp/example") == found[2]
+
+
+def test_ci_runs_exactly_the_readme_test_command():
+    readme = (ROOT / "README.md").read_text()
+    found = re.search(r"Run the tests \(this is what `\.ci/run` runs\):\n\n```sh\n(.*?)\n```", readme, re.S)
+    assert found, "README: the test command"
+    ci = (ROOT / ".ci" / "run").read_text().splitlines()
+    assert found[1] in ci, ".ci/run does not run the README's test command as written"
+    assert not any("apt-get" in line for line in ci if not line.lstrip().startswith("#")), \
+        ".ci/run installs something the README's command does not"

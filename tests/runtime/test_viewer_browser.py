@@ -14,8 +14,9 @@ from selenium.webdriver.common.by import By
 from selenium.webdriver.support.ui import WebDriverWait
 
 from runtime.local import free_port
+from tests import chromium
 
-pytestmark = [pytest.mark.slow, pytest.mark.timeout(240)]
+pytestmark = [pytest.mark.slow, pytest.mark.browser, pytest.mark.timeout(240)]
 
 # Flags for a sandboxed, offline machine: no first-run, sync or background connections.
 CHROMIUM_FLAGS = ["--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
@@ -25,10 +26,12 @@ CHROMIUM_FLAGS = ["--headless=new", "--no-sandbox", "--disable-gpu", "--disable-
 
 @pytest.fixture(scope="module")
 def browser():
-    """Headless Chromium (Debian's chromium and chromium-driver; .ci/run installs them)."""
+    """Headless Chromium (Debian's chromium and chromium-driver; the test session installs
+    them when it can, tests/chromium.py, and otherwise these tests fail saying what to install)."""
+    reason = chromium.missing_reason()
+    if reason is not None:
+        pytest.fail(reason, pytrace=False)
     binary, driver = shutil.which("chromium"), shutil.which("chromedriver")
-    assert binary and driver, "chromium and chromium-driver must be installed (apt-get install chromium " \
-                              "chromium-driver)"
     options = webdriver.ChromeOptions()
     options.binary_location = binary
     profile = tempfile.mkdtemp(prefix="ldrt-chromium-")
