@@ -47,7 +47,9 @@ def _mix64(z):
     return z ^ (z >> np.uint64(31))
 
 
-@njit(cache=True)
+# One signature for every caller: called with literal coordinates, numba compiled a copy per
+# combination of constants (18 in the ideal engine alone); the conversion to it is exact.
+@njit("float64(uint64, int64, int64, int64, int64)", cache=True)
 def draw(key, a, b, c, d) -> float:
     """Uniform in [0, 1) (53 bits) from a key and four non-negative integer coordinates."""
     z = np.uint64(key)
