@@ -1,8 +1,8 @@
 """The command line, the only layer that parses arguments: flags -> typed settings -> libraries.
 
 ``launch.py`` calls :func:`main`. The default command is a mission (cli.mission); the others
-are ``agent``, ``broker``, ``reproduce``, ``schema``, ``study`` and ``view``, one module each. Nothing below this
-layer imports it.
+are ``agent``, ``broker``, ``reproduce``, ``schema``, ``study``, ``view`` and ``warm``, one
+module each. Nothing below this layer imports it.
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "reproduce": ("cli.reproduce", "run the paper's experiment sets, figures and REPRODUCTION.md"),
     "study": ("cli.study", "run the network study (loss, latency, memory, radio, real network) and STUDY.md"),
     "view": ("cli.view", "serve a web page showing a running mission live"),
+    "warm": ("cli.warm", "compile every engine's code once (the first run after an install would)"),
 }
 
 

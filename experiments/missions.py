@@ -99,6 +99,23 @@ def animate(s: Scenario, path: Path, robot_positions, target_positions, *, engin
     return render(film, path, ticks=ticks)
 
 
+def say(line: str) -> None:
+    """One line on stderr, at once (the compile announcements of the ideal engine)."""
+    print(line, file=sys.stderr, flush=True)
+
+
+def load_ideal_engine(s: Scenario, log=say) -> float:
+    """Load the ideal engine's compiled code for runs of ``s``'s kind, or compile it (the
+    first run after an install or an edit: announced, with a line of progress every few
+    seconds, runtime.warmup); returns the seconds it took. One step of one trial: the
+    compiled code does not depend on sizes, strategy or network settings."""
+    from runtime.warmup import warm_up_telling
+    from world.engine import simulate_trial
+
+    return warm_up_telling(lambda: run_ideal(s.replace(trials=1, duration=s.dt)), (simulate_trial,),
+                           "the ideal engine", log)
+
+
 def run_ideal_mission(s: Scenario, out_dir: Path, progress: bool = True, picture: bool = True,
                       snapshot_format: str = "png", animation: Path | None = None,
                       animation_ticks: int | None = None) -> dict[str, Any]:
@@ -108,6 +125,7 @@ def run_ideal_mission(s: Scenario, out_dir: Path, progress: bool = True, picture
     Interrupted (Ctrl-C) or failed, the folder keeps its rows and summary.json says so.
     """
     chunk = chunk_trials(s)
+    load_ideal_engine(s)  # before the progress bar: a first run says so while it compiles
     with ResultWriter(out_dir, s, "ideal", COUNTER_NAMES) as writer:
         with tqdm(total=s.trials, desc=f"{s.strategy} ideal", unit="trial", file=sys.stderr,
                   disable=not progress, leave=False) as bar:

@@ -183,12 +183,20 @@ def run_sweeps(sweeps: list[Sweep], out: Path, jobs: int, progress: bool = True,
             log.flush()
 
     try:
+        if order and scheduler is None:
+            # Compile here, announced, before the workers start: each worker would otherwise
+            # compile the same code at once, silently, behind a bar at 0 %.
+            from experiments.missions import load_ideal_engine
+
+            load_ideal_engine(pending[order[0]][0][1].scenario, log=lambda line: bar.write(line, file=log))
         if order:
             threads = max(1, (os.cpu_count() or 1) // jobs)
             with open_pool(jobs, scheduler, _init_worker, (threads,), _stop_workers) as pool:
                 if isinstance(pool, DaskCluster):
-                    print(f"sending {len(order)} configurations to the Dask scheduler at "
-                          f"{scheduler} ({len(pool.workers())} workers there now)", file=log, flush=True)
+                    # through the bar, which is already drawn: a plain print lands on its line
+                    bar.write(f"sending {len(order)} configurations to the Dask scheduler at "
+                              f"{scheduler} ({len(pool.workers())} workers there now)", file=log)
+                    log.flush()
                 for config_id in order:
                     c = pending[config_id][0][1]
                     pool.submit(config_id, compute, c.scenario, c.record, c.estimates, c.coverage)

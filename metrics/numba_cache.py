@@ -8,16 +8,15 @@ that holds compiled functions makes any such change start from a fresh cache.
 This runs when any package with compiled functions is first imported (each package's
 ``__init__`` imports this module, which lives in the bottom layer so that every package may),
 before their compiled functions are declared (the folder is read when a function is
-decorated). A ``NUMBA_CACHE_DIR`` set by the user wins.
+decorated). A ``NUMBA_CACHE_DIR`` set by the user wins. It does not import numba itself.
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
+import sys
 from pathlib import Path
-
-import numba
 
 _ROOT = Path(__file__).resolve().parents[1]
 _PACKAGES = ("metrics", "swarm", "world", "runtime")  # every package that declares njit functions
@@ -43,6 +42,9 @@ def cache_dir() -> Path:
 CHOSEN_HERE = not os.environ.get("NUMBA_CACHE_DIR")  # False: the user's NUMBA_CACHE_DIR is used
 if CHOSEN_HERE:
     _dir = cache_dir()
-    numba.config.CACHE_DIR = str(_dir)
-    # Child processes (agents, sweep workers) inherit the same folder without rehashing.
+    # numba reads the variable when it is first imported, which this module does not do: a
+    # command that compiles nothing (help, a refused flag, a supervising parent) never loads
+    # it. Child processes (agents, sweep workers) inherit the same folder without rehashing.
     os.environ["NUMBA_CACHE_DIR"] = str(_dir)
+    if "numba" in sys.modules:  # imported before the project (a user's script): tell it too
+        sys.modules["numba"].config.CACHE_DIR = str(_dir)

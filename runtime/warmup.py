@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import gc
 import os
+import threading
 import time
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
@@ -31,19 +32,67 @@ def cached(functions: Iterable[Any]) -> bool | None:
         return None
 
 
+PROGRESS_EVERY_S = 10.0  # while compiling, a line this often: the count of functions so far
+
+
+class _Compiles:
+    """Counts numba's finished compilations (of any thread) while registered."""
+
+    def __init__(self) -> None:
+        from numba.core import event
+
+        self.count = 0
+        outer = self
+
+        class Listener(event.Listener):
+            def on_start(self, ev) -> None:
+                pass
+
+            def on_end(self, ev) -> None:
+                outer.count += 1
+
+        self._event, self._listener = event, Listener()
+
+    def __enter__(self) -> _Compiles:
+        self._event.register("numba:compile", self._listener)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._event.unregister("numba:compile", self._listener)
+
+
+def _functions(count: int) -> str:
+    return f"{count} function{'' if count == 1 else 's'}"
+
+
 def warm_up_telling(warm_up: Callable[[], None], functions: Iterable[Any], what: str,
-                    log: Callable[[str], None]) -> float:
+                    log: Callable[[str], None], every: float = PROGRESS_EVERY_S) -> float:
     """Run ``warm_up``; when the cache lacks ``functions`` say first that ``what`` is being
-    compiled once, and afterwards how long it took. Returns the wall seconds it took."""
+    compiled once, then every ``every`` seconds how far it got, and afterwards how long it
+    took. Returns the wall seconds it took."""
     cold = cached(functions) is False
-    if cold:
-        log(f"compiling {what} once (the first run after an install or an edit of its "
-            "sources; later runs load it from the cache)")
     started = time.perf_counter()
-    warm_up()
+    if not cold:
+        warm_up()
+        return time.perf_counter() - started
+    log(f"compiling {what} once (the first run after an install or an edit of its "
+        "sources; later runs load it from the cache)")
+    done = threading.Event()
+    with _Compiles() as compiles:
+        def progress() -> None:
+            while not done.wait(every):
+                log(f"still compiling {what}: {_functions(compiles.count)} in "
+                    f"{time.perf_counter() - started:.0f} s")
+
+        ticker = threading.Thread(target=progress, name="compile-progress", daemon=True)
+        ticker.start()
+        try:
+            warm_up()
+        finally:
+            done.set()
+            ticker.join()
     took = time.perf_counter() - started
-    if cold:
-        log(f"compiled {what} in {took:.1f} s")
+    log(f"compiled {what} in {took:.1f} s ({_functions(compiles.count)})")
     return took
 
 
