@@ -2,7 +2,7 @@
 
     python launch.py study                 the simulated study (experiments/study/*.toml), 100 trials
     python launch.py study --quick         smoke run: 5 trials, into results/quick-study/
-    python launch.py study --wall          the real-network section (wall clock over Zenoh, ~6 min)
+    python launch.py study --wall          the real-network section (wall clock over Zenoh, 7-8 min measured)
     python launch.py study --scheduler tcp://HOST:8786    the sweeps on a Dask cluster (docs/cluster.md)
 
 Exit status: 0 done, 1 the cluster failed, 2 bad input (the cluster is checked first), 130
@@ -41,7 +41,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true",
                    help=f"smoke run: {QUICK_TRIALS} trials, everything under results/quick-study/ (unless given)")
     p.add_argument("--wall", action="store_true",
-                   help="run the real-network section (about 6 minutes; not part of CI), then rewrite STUDY.md")
+                   help="run the real-network section (7-8 minutes measured; not part of CI), then rewrite STUDY.md")
     p.add_argument("--no-crosscheck", action="store_true",
                    help="skip the networked virtual-clock cross-check")
     p.add_argument("--out", type=Path, help="results folder (default results/, or results/quick-study/)")
