@@ -9,6 +9,7 @@ discs at the paper's density (12 per 100 x 100 m: the arena grows with n): every
 metrics.coverage_kernel.CELL_MIN_N.
 """
 
+import argparse
 import math
 import sys
 import time
@@ -88,8 +89,15 @@ def bench_cells(sizes=(6, 12, 32, 64, 128, 256, 1000, 4000), radius=15.0, densit
               f"per configuration ({times[0] / times[1]:.2f}x)", file=file)
 
 
+def main(argv: list[str] | None = None) -> int:
+    """Parse the flags (``--help`` prints them and runs nothing) and run the chosen benchmark."""
+    p = argparse.ArgumentParser(prog="python -m bench.coverage", description=__doc__.splitlines()[0])
+    p.add_argument("--cells", action="store_true",
+                   help="time all pairs against cell lists at the paper's density instead")
+    args = p.parse_args(argv)
+    bench_cells() if args.cells else bench()
+    return 0
+
+
 if __name__ == "__main__":
-    if "--cells" in sys.argv[1:]:
-        bench_cells()
-    else:
-        bench()
+    sys.exit(main())

@@ -35,6 +35,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("png", type=Path)
     p.add_argument("--tick", type=int, default=60, help="tick to wait for before the screenshot (default 60)")
     args = p.parse_args(argv)
+    missing = [name for name in ("chromium", "chromedriver") if shutil.which(name) is None]
+    if missing:  # before anything starts: one line, not a traceback from selenium
+        sys.stderr.write(f"{p.prog}: error: headless Chromium is needed and {' and '.join(missing)} is not "
+                         "on PATH: install Debian's chromium and chromium-driver (apt-get install chromium "
+                         "chromium-driver)\n")
+        return 1
     from selenium import webdriver
     from selenium.webdriver.chrome.service import Service
     from selenium.webdriver.common.by import By
@@ -56,11 +62,10 @@ def main(argv: list[str] | None = None) -> int:
         url = viewer.stdout.readline().strip().rsplit(" ", 1)[-1]
         start("agent", "--connect", endpoint, "--ids", f"0-{ROBOTS - 1}", stderr=subprocess.DEVNULL)
         options = webdriver.ChromeOptions()
-        options.binary_location = shutil.which("chromium") or "/usr/bin/chromium"
+        options.binary_location = shutil.which("chromium")
         for flag in [*CHROMIUM_FLAGS, f"--user-data-dir={profile}"]:
             options.add_argument(flag)
-        browser = webdriver.Chrome(service=Service(shutil.which("chromedriver") or "/usr/bin/chromedriver"),
-                                   options=options)
+        browser = webdriver.Chrome(service=Service(shutil.which("chromedriver")), options=options)
         try:
             browser.get(url)
 

@@ -26,7 +26,6 @@ from experiments.report.acmommt import acmommt_heldout_section
 from experiments.report.claims import paper_points
 from experiments.report.gains import MAP, gains_figures, gains_headline, gains_section, point_labels
 from experiments.report.heldout import heldout_headline, heldout_section, heldout_sets
-from experiments.report.parker import parker_section
 from experiments.report.readings import readings_section, wall_section
 from experiments.report.results import SetResults, load_results
 from experiments.report.rules import PAPER_SETS, RULES, STRATEGY_NAMES
@@ -152,6 +151,10 @@ def render(results: dict[str, SetResults], figures: list[Path], report: Path,
            command: str, out: Path = Path("results"), *, sweeps=None, smoke: bool = False,
            gain_figures: list[Path] | None = None) -> str:
     """The whole REPRODUCTION.md text (``smoke``: titled as a smoke run, no verdict count)."""
+    # Imported here: `python -m experiments.report.parker` runs that module as __main__, and a
+    # copy imported by the package first would make runpy warn.
+    from experiments.report.parker import parker_section
+
     rows = check_claims(results)
     held = heldout_sets(results, sweeps)
     incomplete = [s.name for s in results.values() if not s.complete]
