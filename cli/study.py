@@ -2,7 +2,7 @@
 
     python launch.py study                 the simulated study (experiments/study/*.toml), 100 trials
     python launch.py study --quick         smoke run: 5 trials, into results/quick-study/
-    python launch.py study --wall          the real-network section (wall clock over Zenoh, ~6 min)
+    python launch.py study --wall          the real-network section (wall clock over Zenoh, ~15 min)
     python launch.py study --scheduler tcp://HOST:8786    the sweeps on a Dask cluster (docs/cluster.md)
 
 Exit status: 0 done, 1 the cluster failed, 2 bad input (the cluster is checked first), 130
@@ -20,6 +20,26 @@ from cli.parsing import OneLineParser
 from cli.reproduce import _positive_int
 from experiments.study.sets import QUICK_TRIALS, STUDY_SETS, load_study_sweeps
 from experiments.sweep import SweepError
+
+
+def _wall_plan(text: str) -> dict:
+    """ROBOTS:SCALES[:REPEATS], comma-separated lists: a smaller real-network plan."""
+    from experiments.study.wall import REPEATS, SCHEDULE
+
+    parts = text.split(":")
+    scales = sorted(SCHEDULE["calibration"])
+    try:
+        if len(parts) not in (2, 3):
+            raise ValueError
+        robots = tuple(int(x) for x in parts[0].split(","))
+        chosen = tuple(int(x) for x in parts[1].split(","))
+        repeats = int(parts[2]) if len(parts) == 3 else REPEATS
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be ROBOTS:SCALES[:REPEATS] (e.g. 6:50,100:2), got {text!r}") from None
+    if not all(1 <= n <= 100 for n in robots) or not set(chosen) <= set(scales) or not 1 <= repeats <= 10:
+        raise argparse.ArgumentTypeError(f"robots must be 1-100, scales among {', '.join(map(str, scales))}, "
+                                         f"repeats 1-10, got {text!r}")
+    return {"robots": robots, "scales": chosen, "repeats": repeats}
 
 
 def parser() -> argparse.ArgumentParser:
@@ -41,7 +61,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true",
                    help=f"smoke run: {QUICK_TRIALS} trials, everything under results/quick-study/ (unless given)")
     p.add_argument("--wall", action="store_true",
-                   help="run the real-network section (about 6 minutes; not part of CI), then rewrite STUDY.md")
+                   help="run the real-network section (about 15 minutes; not part of CI), then rewrite STUDY.md")
+    # Testing and development: a smaller wall-clock plan, ROBOTS:SCALES[:REPEATS] (e.g. 6:50,100:2).
+    p.add_argument("--wall-plan", type=_wall_plan, help=argparse.SUPPRESS)
     p.add_argument("--no-crosscheck", action="store_true",
                    help="skip the networked virtual-clock cross-check")
     p.add_argument("--out", type=Path, help="results folder (default results/, or results/quick-study/)")
@@ -68,7 +90,7 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         if args.wall:
-            runs = run_wall_section(out, figures=figures, report=report, command=command)
+            runs = run_wall_section(out, figures=figures, report=report, command=command, **(args.wall_plan or {}))
             print(f"real-network section: {len(runs)} runs in {out / 'study-wall'}; report {report}", flush=True)
             return 0
         trials = args.trials if args.trials is not None else (QUICK_TRIALS if args.quick else None)

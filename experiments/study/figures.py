@@ -12,6 +12,8 @@ from matplotlib.figure import Figure
 from experiments.plots import strategy_colour, strategy_label
 from experiments.study.results import BURSTS, Study, burst_point, point
 from experiments.study.sets import GAIN_LABELS, LATENCIES, LOSSES, MEMORIES, SIZES, memory_label
+from experiments.study.wall_analysis import wall_runs
+from experiments.study.wall_figure import wall_figure
 
 name = strategy_label  # a strategy's name in the study's figures and tables
 LINE_STYLES = {0: "-", 3: "--", 20: ":"}  # Bernoulli, bursts of 3, bursts of 20
@@ -206,40 +208,6 @@ def density_bias(study: Study, path: Path) -> Path:
     return _write(fig, path)
 
 
-def wall_runs(study: Study, path: Path) -> Path:
-    """Real wall-clock runs against the virtual clock and the measured model, per time scale."""
-    fig, axes = _grid(2, 2)
-    combos = sorted({(r["robots"], r["layout"]) for r in study.wall})
-    colours = ("tab:blue", "tab:red", "tab:green", "tab:orange")
-    for r, n in enumerate(sorted({c[0] for c in combos})):
-        shares, levels = axes[r][0], axes[r][1]
-        for k, (robots, layout) in enumerate(c for c in combos if c[0] == n):
-            runs = sorted((x for x in study.wall if x["robots"] == robots and x["layout"] == layout),
-                          key=lambda x: x["scale"])
-            scales = [x["scale"] for x in runs]
-            colour = colours[k % len(colours)]
-            shares.plot(scales, [100 * x["late_responses"] for x in runs], color=colour, marker="o",
-                        label=f"{layout}: late responses")
-            shares.plot(scales, [100 * x["missing_commands"] for x in runs], color=colour, marker="s",
-                        ls="--", label=f"{layout}: missing commands")
-            for key, style, what in (("observation_real", "-", "real"), ("observation_virtual", ":", "virtual clock"),
-                                     ("observation_model", "--", "measured model")):
-                levels.plot(scales, [float(np.mean(x[key])) for x in runs], color=colour, ls=style, marker="o",
-                            ms=3, label=f"{layout}: {what}")
-        shares.axhline(1.0, color="black", lw=0.8)
-        for ax in (shares, levels):
-            ax.set_xscale("log")
-            ax.set_xlabel("time scale (simulated s per wall s)")
-            ax.grid(True, alpha=0.3)
-            ax.legend(fontsize=7)
-        shares.set_ylabel("% of responses / commands")
-        shares.set_title(f"n = m = {n}: late responses and missing commands (line: 1 %)", fontsize=9)
-        levels.set_ylabel("average observation (%)")
-        levels.set_title(f"n = m = {n}: real run, virtual clock, measured model (same trials)", fontsize=9)
-    fig.tight_layout()
-    return _write(fig, path)
-
-
 def write_figures(study: Study, folder: Path) -> dict[str, Path]:
     """Every figure the results allow; name -> file."""
     folder = Path(folder)
@@ -255,6 +223,6 @@ def write_figures(study: Study, folder: Path) -> dict[str, Path]:
     for n in SIZES:
         if f"study-latency-n{n}" in study.sets:
             figures[f"latency{n}"] = latency_heatmap(study, folder / f"study_latency_memory_n{n}.png", n)
-    if study.wall:
-        figures["wall"] = wall_runs(study, folder / "study_wall.png")
+    if wall_runs(study):
+        figures["wall"] = wall_figure(study, folder / "study_wall.png")
     return figures

@@ -7,9 +7,9 @@ import math
 import numpy as np
 
 from experiments.plots import strategy_label
-from experiments.report.rules import paired
 from experiments.study.results import BURSTS, Study, burst_point, point
 from experiments.study.sets import LATENCIES, LOSSES, MEMORIES, SIZES, memory_label
+from experiments.study.wall_section import WALL_RULE, wall_in_short
 
 RULES = """\
 - **Significant**: a paired difference (same seed and trial numbers, so the same worlds) is
@@ -26,12 +26,7 @@ RULES = """\
 - **Extrapolation helps / hurts** at (L, K) when extrapolated - not extrapolated is
   significantly above / below 0.
 - **The soft radio matters** for a strategy when soft - disc is significant.
-- **Real network**: it *keeps the protocol* at a time scale while fewer than 1 % of responses
-  are late and fewer than 1 % of commands missing. The *measured model predicts* a run when
-  the paired difference real - model over the run's trials has a 95% CI containing 0; that
-  test *discriminates* only where real - virtual clock is significant (otherwise the perfect
-  network predicts it too).
-"""
+""" + WALL_RULE
 
 
 def significant(mean: float, half: float) -> int:
@@ -251,43 +246,6 @@ def check_findings(study: Study) -> list[str]:
     return lines
 
 
-def wall_findings(study: Study) -> tuple[list[str], dict[str, str], str]:
-    """Where the real network stops keeping the protocol; whether the model predicts it."""
-    lines, protocol = [], {}
-    discriminating = predicted = 0
-    combos = sorted({(r["robots"], r["layout"]) for r in study.wall})
-    for n, layout in combos:
-        runs = sorted((r for r in study.wall if r["robots"] == n and r["layout"] == layout), key=lambda r: r["scale"])
-        kept = [r["scale"] for r in runs if r["late_responses"] < 0.01 and r["missing_commands"] < 0.01]
-        broken = [r["scale"] for r in runs if r["scale"] not in kept]
-        protocol[f"n = {n}, {layout}"] = f"x{broken[0]}" if broken else f"none up to x{runs[-1]['scale']}"
-        verdicts = []
-        for r in runs:
-            real, virtual, model = (np.asarray(r[k]) for k in ("observation_real", "observation_virtual",
-                                                                "observation_model"))
-            if np.array_equal(real, virtual):
-                verdicts.append(f"x{r['scale']}: real = virtual clock exactly")
-                continue
-            if len(real) < 2:
-                verdicts.append(f"x{r['scale']}: 1 trial, real - virtual {real[0] - virtual[0]:+.1f}, real - model "
-                                f"{real[0] - model[0]:+.1f} pp (no CI)")
-                continue
-            vs_virtual = paired(real, virtual)
-            vs_model = paired(real, model)
-            if significant(*vs_virtual) != 0:
-                discriminating += 1
-                ok = significant(*vs_model) == 0
-                predicted += ok
-                verdicts.append(f"x{r['scale']}: real - virtual {_d(*vs_virtual)}, real - model {_d(*vs_model)}: "
-                                f"{'predicted' if ok else 'NOT predicted'}")
-            else:
-                verdicts.append(f"x{r['scale']}: real = virtual within CI ({_d(*vs_virtual)}; model {_d(*vs_model)})")
-        lines.append(f"- n = m = {n}, {layout}: keeps the protocol (< 1 % late responses and missing commands) "
-                     f"at time scales {', '.join(f'x{k}' for k in kept) or 'none'}; first breaks it at "
-                     f"{protocol[f'n = {n}, {layout}']}. {'; '.join(verdicts)}.")
-    return lines, protocol, f"{predicted} of {discriminating}"
-
-
 def _first_below(study: Study, n: int, gains: str) -> str:
     """The first loss p at which LDRT - APF is significantly below 0 ('none')."""
     for p in LOSSES:
@@ -320,7 +278,6 @@ def in_short(study: Study) -> list[str]:
     """The study's headline, from the same rules (STUDY.md's first section, quoted by the README)."""
     _, survives = loss_findings(study)
     _, recovered = latency_findings(study)
-    _, protocol, predicted = wall_findings(study)
     lines = []
     if survives:
         lines.append(
@@ -351,9 +308,5 @@ def in_short(study: Study) -> list[str]:
                                                        for n, v in sorted(recovered.items()))
             + "; at 1 s the best memory of the grid gains " + " and ".join(gains) + " over memory 0.")
     lines += _acmommt_in_short(study)
-    if protocol:
-        lines.append("- **Real network.** The wall clock first breaks the protocol (>= 1 % late responses or "
-                     "missing commands) at time scale " + "; ".join(f"{v} ({k})" for k, v in protocol.items())
-                     + f". Where the real run differs significantly from the virtual clock, the model fed with "
-                       f"the measured delays and command losses predicts it within its CI in {predicted} runs.")
+    lines += wall_in_short(study)
     return lines

@@ -15,7 +15,7 @@ from typing import TextIO
 from experiments.runner import RunStats, engine_fingerprint, run_sweeps
 from experiments.study.crosscheck import run_crosscheck
 from experiments.study.report import COMPUTE_FILE, write_study_report
-from experiments.study.results import load_study
+from experiments.study.results import WALL_FOLDER, load_study
 from experiments.study.wall import run_wall
 from experiments.sweep import Sweep
 
@@ -72,8 +72,28 @@ def run_study(sweeps: list[Sweep], out: Path, *, jobs: int, figures: Path, repor
 
 def run_wall_section(out: Path, *, figures: Path, report: Path, command: str, log: TextIO | None = None,
                      **plan) -> list[dict]:
-    """Run the real-network section (what ``out`` lacks of it), then redraw and rewrite STUDY.md."""
+    """Run the real-network section (what ``out`` lacks of it), predict it on the ideal engine,
+    then redraw and rewrite STUDY.md; the section's cost is recorded in OUT/study-wall-compute.json
+    (the section quotes it). ``plan``: wall.run_wall's robots, layouts, scales, repeats, schedule."""
+    from experiments.study.wall_predict import predictions
+    from experiments.study.wall_section import COMPUTE_FILE as WALL_COMPUTE_FILE
+
     log = sys.stdout if log is None else log
+    start = time.perf_counter()
+    load_before = os.getloadavg()[0]
+    before = {p.name for p in (Path(out) / WALL_FOLDER).glob("*.json")} if (Path(out) / WALL_FOLDER).is_dir() else set()
     runs = run_wall(out, log=lambda line: print(line, file=log, flush=True), **plan)
-    write_report(out, figures, report, command)
+    missions = time.perf_counter() - start
+    predictions(out, load_study(out).wall)
+    predicted = time.perf_counter() - start - missions
+    computed = sum(f"{r['name']}.json" not in before for r in runs)
+    record = {"finished": time.strftime("%Y-%m-%d %H:%M %Z"), "command": command, "computed": computed,
+              "already_done": len(runs) - computed, "missions_s": missions, "predictions_s": predicted,
+              "load_before": load_before}
+    path = Path(out) / WALL_COMPUTE_FILE
+    history = json.loads(path.read_text()).get("runs", []) if path.exists() else []
+    for _ in range(2):  # the report quotes the record: written again with its own time
+        record.update(total_s=time.perf_counter() - start, load_after=os.getloadavg()[0])
+        path.write_text(json.dumps({"runs": history + [record]}, indent=1) + "\n")
+        write_report(out, figures, report, command)
     return runs

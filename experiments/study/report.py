@@ -14,7 +14,7 @@ from experiments.study.figures import RADIO_VARIANTS, radio_point
 from experiments.study.figures import name as strategy_name
 from experiments.study.results import Study, point
 from experiments.study.sets import GAIN_LABELS, LOSSES, SIZES
-from metrics.stats import mean_ci95
+from experiments.study.wall_section import wall_findings, wall_section
 
 COMPUTE_FILE = "study-compute.json"
 
@@ -67,25 +67,6 @@ def radio_table(study: Study) -> list[str]:
     return rows
 
 
-def wall_table(study: Study) -> list[str]:
-    head = ["n", "layout", "time scale", "trials x s", "wall s", "load before", "answers measured",
-            "answer p50 / p99 (ms)", "late responses", "missing commands", "warm-up trial: missing commands",
-            "failures", "observation real", "virtual clock", "measured model"]
-    rows = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
-    for r in sorted(study.wall, key=lambda r: (r["robots"], r["layout"], r["scale"])):
-        def obs(key, r=r):
-            return fmt(*mean_ci95(r[key]))
-        p50, p99 = r.get("delay_p50_ms"), r.get("delay_p99_ms")
-        rows.append("| " + " | ".join([
-            str(r["robots"]), r["layout"], f"{r['scale']:g}", f"{r['trials']} x {r['duration']:g}",
-            f"{r['wall_s']:.1f}", f"{r['load_before']:.1f}", str(r["delay_samples"]),
-            "—" if p50 is None else f"{p50:.2f} / {p99:.2f}", f"{100 * r['late_responses']:.2f} %",
-            f"{100 * r['missing_commands']:.2f} %", str(r.get("warm_up_missing_commands", "—")),
-            str(r["failures"]), obs("observation_real"),
-            obs("observation_virtual"), obs("observation_model")]) + " |")
-    return rows
-
-
 def crosscheck_table(study: Study) -> list[str]:
     c = study.crosscheck
     if not c:
@@ -123,10 +104,6 @@ def compute_section(study: Study, out: Path) -> list[str]:
                  f"{run['crosscheck_s']:.1f} s for the cross-check, {run['total_s']:.1f} s in all including "
                  f"figures and this report; load average {run['load_before']:.1f} before, "
                  f"{run['load_after']:.1f} after (the 2-core machine is shared with other work)."]
-    if study.wall:
-        total = sum(r["wall_s"] for r in study.wall)
-        rows += ["", f"Real-network section (`launch.py study --wall`): {len(study.wall)} runs, "
-                 f"{total:.0f} s of wall time ({total / 60:.1f} min)."]
     return rows
 
 
@@ -134,7 +111,6 @@ def render(study: Study, figures: dict[str, Path], report: Path, command: str, e
     """The whole STUDY.md text."""
     loss_lines, _ = F.loss_findings(study)
     latency_lines, _ = F.latency_findings(study)
-    wall_lines, _, predicted = F.wall_findings(study)
     lines = [
         "# The network study: loss, latency and stale information, LDRT against APF and the ideal",
         "",
@@ -207,9 +183,7 @@ def render(study: Study, figures: dict[str, Path], report: Path, command: str, e
         "",
         "**The real network.**",
         "",
-        *(wall_lines or ["- not run yet: `launch.py study --wall`."]),
-        *([f"- Of the runs where the real network differs significantly from the virtual clock, the measured "
-           f"model predicts {predicted}."] if wall_lines else []),
+        *wall_findings(study),
         "",
         "## Figures",
         "",
@@ -220,7 +194,6 @@ def render(study: Study, figures: dict[str, Path], report: Path, command: str, e
         *_figure(figures, "latency12", report, "Latency x memory, n = m = 12"),
         *_figure(figures, "radio", report, "Disc against soft-edged radio (95% CIs)"),
         *_figure(figures, "density", report, "LDRT's inputs against loss: neighbours, c_R, c_T"),
-        *_figure(figures, "wall", report, "Real wall-clock runs against the virtual clock and the measured model"),
         "## Tables",
         "",
         f"**Observation (%) against independent loss, {GAIN_LABELS['default']}**",
@@ -235,23 +208,7 @@ def render(study: Study, figures: dict[str, Path], report: Path, command: str, e
         "",
         *radio_table(study),
         "",
-        "## The real network beside the model",
-        "",
-        "Each run is `launch.py`'s networked engine with the wall clock (`--clock wall --time-scale X`): "
-        "a broker process and agent processes on loopback over real Zenoh, real timers, real message "
-        "delays (not deterministic), LDRT at the default gains, seed 2009, shorter missions at the "
-        "slow scales, each run after a warm-up trial that no number here includes (its first tick "
-        "also pays the agent processes' start-up: its missing commands are in their own column). "
-        "*Answers measured*: every robot's answer time at the broker (Sensing to Requests, "
-        "RequestDelivery to Responses, wall ms). *Virtual clock*: the same trials on the perfect "
-        "network (the ideal engine, equal to the virtual clock bit for bit: cross-check below). "
-        "*Measured model*: the same trials on the ideal engine with each message delayed by a draw "
-        "from the measured answer times (x time scale, in simulated seconds) and each command lost "
-        "with the measured share of missing commands. The runs share the 2-core machine with other "
-        "work (the load column): the real numbers, unlike every other number here, change from run to run.",
-        "",
-        *(wall_table(study) if study.wall else ["*(not run yet: `launch.py study --wall`)*"]),
-        "",
+        *wall_section(study, figures, report),
         "## Cross-check: networked virtual clock against the ideal engine",
         "",
         "Sampled points run on the networked engine (a broker and agent nodes over real Zenoh "

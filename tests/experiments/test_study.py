@@ -1,5 +1,6 @@
 """The network study (launch.py study): its sweep files, STUDY.md from nothing and resumed, the
-written rules on hand-made results, the estimates in the summaries, and one real wall-clock run."""
+written rules on hand-made results and the estimates in the summaries (the real-network section:
+test_study_wall.py)."""
 
 import json
 import math
@@ -16,8 +17,6 @@ from experiments.study.crosscheck import POINTS
 from experiments.study.findings import loss_findings, significant
 from experiments.study.results import Study, load_study, point
 from experiments.study.sets import GAINS, LOSSES, load_study_sweeps
-from experiments.study.wall import measured_model, run_wall
-from world.config import Scenario
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -126,30 +125,3 @@ def test_bad_study_flags_get_one_line_and_exit_2(tmp_path):
     assert len(lines) == 1 and "--trials: must be a positive integer, got 0" in lines[0], out.stderr
 
 
-def test_the_measured_model_is_the_measured_delays_in_simulated_seconds():
-    s = Scenario(robots=6, targets=6)
-    model = measured_model(s, [0.001, 0.002, 0.004], 50.0, 0.03)
-    assert model.network.delay_table == (0.05, 0.1, 0.2)
-    assert model.network.command_loss == 0.03 and model.network.loss == 0.0
-    assert measured_model(s, [], 50.0, 0.0).network.delay_table == ()
-
-
-@pytest.mark.slow
-@pytest.mark.timeout(300)
-def test_one_wall_clock_run_measures_delays_and_feeds_the_model(tmp_path, monkeypatch):
-    import experiments.study.wall as wall
-
-    monkeypatch.setitem(wall.SCHEDULE, 100, (20.0, 2))
-    lines = []
-    runs = run_wall(tmp_path, robots=(4,), layouts=("one-process",), scales=(100,), log=lines.append)
-    (run,) = runs
-    assert run["delay_samples"] > 0 and len(run["delay_quantiles_s"]) == 101
-    assert 0 < run["delay_p50_ms"] <= run["delay_p99_ms"]
-    assert 0.0 <= run["late_responses"] <= 1.0 and 0.0 <= run["missing_commands"] <= 1.0
-    assert len(run["observation_real"]) == len(run["observation_virtual"]) == len(run["observation_model"]) == 2
-    assert run["model"]["delay_table"] == pytest.approx([q * 100 for q in run["delay_quantiles_s"]])
-    assert len(lines) == 1 and "wall clock n4-one-process-x100" in lines[0]
-    # a rerun reads the run back instead of running it again
-    (again,) = run_wall(tmp_path, robots=(4,), layouts=("one-process",), scales=(100,), log=lines.append)
-    assert again["name"] == run["name"] and again["observation_real"] == run["observation_real"]
-    assert len(lines) == 1
