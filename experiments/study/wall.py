@@ -35,10 +35,11 @@ from experiments.results import json_safe
 from experiments.study.results import WALL_FOLDER
 from world.config import Scenario, scenario_to_dict
 
-# x5 to x200: x1 kept the protocol and x500 lost >= 90 % of the commands in every earlier run,
-# and every wall-clock run costs 6-7 s of process start-up under load: the budget goes to the
-# scales where the protocol breaks.
+# x5 to x200 (x100 for n = 24): x1 kept the protocol, and x500 (x200 for n = 24) lost >= 90 %
+# of the commands in every earlier run, and every wall-clock run costs 4-10 s of process
+# start-up under load: the budget goes to the scales where the protocol breaks.
 SCALES = (5, 20, 50, 100, 200)
+LARGEST_SCALE = {24: 100}  # per n; others up to the last of SCALES
 ROBOTS = (6, 24)
 LAYOUTS = ("per-robot", "one-process")  # agents_per_process 1, or n
 REPEATS = 3  # repeat 0 calibrates, 1.. are predicted; three say whether the break scale is stable
@@ -49,10 +50,10 @@ CALIBRATION, PREDICTION = "calibration", "prediction"
 # costs); the prediction runs get the trials the prediction's CI needs where the network
 # changes the observation (x50-x200), the calibration runs enough answers for the delay table.
 SCHEDULE = {
-    CALIBRATION: {1: (3.0, 1), 5: (10.0, 1), 20: (50.0, 1), 50: (100.0, 3), 100: (100.0, 4),
-                  200: (100.0, 5), 500: (100.0, 10)},
-    PREDICTION: {1: (3.0, 1), 5: (10.0, 1), 20: (50.0, 2), 50: (100.0, 6), 100: (100.0, 10),
-                 200: (100.0, 12), 500: (100.0, 10)},
+    CALIBRATION: {1: (3.0, 1), 5: (5.0, 1), 20: (50.0, 1), 50: (100.0, 3), 100: (100.0, 4),
+                  200: (100.0, 4), 500: (100.0, 10)},
+    PREDICTION: {1: (3.0, 1), 5: (5.0, 1), 20: (50.0, 2), 50: (100.0, 5), 100: (100.0, 8),
+                 200: (100.0, 10), 500: (100.0, 10)},
 }
 
 
@@ -121,12 +122,15 @@ def _run(n: int, layout: str, scale: int, repeat: int, folder: Path, schedule) -
     }
 
 
-def plan(robots=ROBOTS, layouts=LAYOUTS, scales=SCALES, repeats=REPEATS) -> list[tuple[int, str, int, int]]:
-    """(n, layout, scale, repeat) in running order: one whole pass per repeat, calibration first."""
-    return [(n, layout, scale, r) for r in range(repeats) for n in robots for layout in layouts for scale in scales]
+def plan(robots=ROBOTS, layouts=LAYOUTS, scales=None, repeats=REPEATS) -> list[tuple[int, str, int, int]]:
+    """(n, layout, scale, repeat) in running order: one whole pass per repeat, calibration first.
+    ``scales``: these for every n (default: SCALES up to LARGEST_SCALE of n)."""
+    def of(n):
+        return scales if scales is not None else tuple(k for k in SCALES if k <= LARGEST_SCALE.get(n, SCALES[-1]))
+    return [(n, layout, scale, r) for r in range(repeats) for n in robots for layout in layouts for scale in of(n)]
 
 
-def run_wall(out: Path, robots=ROBOTS, layouts=LAYOUTS, scales=SCALES, repeats=REPEATS, schedule=None,
+def run_wall(out: Path, robots=ROBOTS, layouts=LAYOUTS, scales=None, repeats=REPEATS, schedule=None,
              log=print) -> list[dict[str, Any]]:
     """Every wall-clock run of the plan not yet in ``OUT/study-wall/``, one line each; returns
     the plan's runs (measurements only). ``schedule``: SCHEDULE's shape, for smaller plans."""

@@ -65,7 +65,7 @@ def wall_figure(study, path: Path) -> Path:
             ax.set_xlabel("time scale (simulated s per wall s)")
             ax.set_ylabel(ylabel)
             ax.grid(True, alpha=0.3)
-            if ax.has_data():
+            if ax.get_legend_handles_labels()[0]:
                 ax.legend(fontsize=6)
     fig.tight_layout()
     path = Path(path)

@@ -282,10 +282,10 @@ def compute_lines(study) -> list[str]:
         total = sum(r["wall_s"] for r in runs)
         lines.append(f"The {len(runs)} stored runs took {total:.0f} s of wall time ({total / 60:.1f} min) in all.")
     fresh = [r for r in records if r.get("already_done") == 0 and r.get("computed", 0) > 0]
-    for label, rec in (("From nothing", fresh[-1] if fresh else None),
-                       ("The last run", records[-1] if records else None)):
-        if rec is None:
-            continue
+    shown = [("From nothing", fresh[-1])] if fresh else []
+    if records and (not fresh or records[-1] is not fresh[-1]):
+        shown.append(("The last run", records[-1]))
+    for label, rec in shown:
         lines.append(f"{label} (`{rec['command']}`, {rec['finished']}): {rec['computed']} runs computed "
                      f"({rec['already_done']} already done), {rec['missions_s']:.0f} s of wall-clock missions, "
                      f"{rec['predictions_s']:.1f} s for the predictions, {rec['total_s']:.0f} s "
@@ -298,14 +298,15 @@ def _intro(study) -> str:
     runs = A.wall_runs(study)
     cal = sorted({r["seed"] for r in runs if r["role"] == "calibration"}) or [SEED]
     pred = sorted({r["seed"] for r in runs if r["role"] == "prediction"}) or [SEED + k for k in range(1, REPEATS)]
-    repeats = len(cal) + len(pred)
+    repeats = len({r["repeat"] for r in runs}) or REPEATS
     return (
         "Each run is `launch.py`'s networked engine with the wall clock (`--clock wall --time-scale X`): a broker "
         "process and agent processes (one per robot, or one for all) on loopback over real Zenoh, real timers, "
         "real message delays (not deterministic), LDRT at the default gains, every run after a warm-up trial "
         "that no number here includes (its first tick also pays the agent processes' start-up; its missing "
-        f"commands have their own column). Every (n, layout, time scale) runs {repeats} times, one pass over all "
-        f"of them after the other: repeat 0 (seed {_join([str(x) for x in cal])}) is the *calibration* run, the "
+        f"commands have their own column). Every (n, layout, time scale) runs {repeats} "
+        f"{'time' if repeats == 1 else 'times'}, one pass over all of them after the other: repeat 0 "
+        f"(seed {_join([str(x) for x in cal])}) is the *calibration* run, the "
         f"others (seeds {_join([str(x) for x in pred])}, later, on other worlds) are *prediction* runs. The "
         "*measured model* of a cell is made from its calibration run alone: each message delayed by a draw from "
         "the calibration's answer times at the broker (Sensing to Requests, RequestDelivery to Responses; wall "

@@ -153,3 +153,25 @@ def test_a_real_wall_clock_calibration_predicts_its_other_run(tmp_path):
     again = run_wall(tmp_path, robots=(4,), layouts=("one-process",), scales=(100,), repeats=2,
                      schedule=schedule, log=lines.append)
     assert [r["observation_real"] for r in again] == [r["observation_real"] for r in runs] and len(lines) == 2
+
+
+def test_the_correlated_model_shares_one_draw_per_agent_process_as_the_layout_runs_them(tmp_path):
+    runs = []
+    for layout in ("one-process", "per-robot"):
+        runs += [_run(4, layout, 100, 0, real=[50.0, 52.0], missing=0.05, quantiles=list(np.linspace(0, 0.009, 101))),
+                 _run(4, layout, 100, 1, real=[40.0, 41.0, 39.0])]
+    _store(tmp_path, runs)
+    study = load_study(tmp_path)
+    text = "\n".join(wall_findings(study) + wall_section(study, {}, tmp_path / "STUDY.md"))
+    if not P.has_correlated_model():  # the engine before NetworkModel.delay_groups: said, not hidden
+        assert set(prediction_scenarios(runs[1], runs[0])) == {INDEPENDENT}
+        assert "real − correlated model" not in text
+        return
+    for cal, pred in (runs[0:2], runs[2:4]):
+        scenarios = prediction_scenarios(pred, cal)
+        assert scenarios[INDEPENDENT].network.delay_groups == 0
+        assert scenarios[P.CORRELATED].network.delay_groups == (1 if pred["layout"] == "one-process" else 4)
+        assert scenarios[P.CORRELATED].network.delay_table == scenarios[INDEPENDENT].network.delay_table
+    out = predictions(tmp_path, runs)
+    assert all(len(out[r["name"]][P.CORRELATED]) == 3 for r in runs if r["role"] == PREDICTION)
+    assert "real − correlated model" in text
