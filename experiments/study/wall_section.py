@@ -100,17 +100,18 @@ def _trials_sentence(cells: list[A.Cell]) -> str | None:
     needed = [c.needed(INDEPENDENT) for c in judged]
     known = sorted(n for n in needed if n is not None)
     spread = (f"; at the spread measured that takes {known[0]} to {known[-1]} trials per cell (median "
-              f"{int(np.median(known))}), against {_join(sorted({str(c.trials) for c in judged}, key=int))} run"
+              f"{int(np.median(known))}; the cells have {_join(sorted({str(c.trials) for c in judged}, key=int))})"
               if known else "")
-    at_margin = ""
+    at_margin = []
     for margin in sorted({A.MARGIN, STUDY_MARGIN}):
         need = sorted(n for n in (A.trials_for_margin(c.real - c.model[INDEPENDENT], margin) for c in judged)
                       if n is not None)
         if need:
-            at_margin += (f"; an error of 0 with this spread is judged equivalent at ±{margin:g} pp from "
-                          f"{need[0]} to {need[-1]} trials (median {int(np.median(need))})")
+            at_margin.append(f"at ±{margin:g} pp after {need[0]} to {need[-1]} (median {int(np.median(need))})")
+    judged_at = (f". A zero error with this spread would be judged equivalent {' and '.join(at_margin)} trials"
+                 if at_margin else "")
     return (f"- **Trials.** The independent model's 95 % CI of real - model is narrower than the effect it "
-            f"explains (real - perfect network) in {narrower} of {len(judged)} cells{spread}{at_margin}.")
+            f"explains (real - perfect network) in {narrower} of {len(judged)} cells{spread}{judged_at}.")
 
 
 def wall_findings(study) -> list[str]:
@@ -132,9 +133,9 @@ def wall_findings(study) -> list[str]:
         lines.append("- **Out-of-sample prediction.** No cell where the real network differs significantly from the "
                      "perfect one outside saturation: nothing to predict.")
     if quiet:
-        lines.append(f"- {len(quiet)} cells equal the perfect network within their CI ("
+        lines.append(f"- In {len(quiet)} cells real - perfect network is not significant ("
                      + ", ".join(f"n{c.robots} {c.layout} x{c.scale}" for c in quiet)
-                     + "): there the perfect network predicts as well as any model, and they are not counted.")
+                     + "): there the test cannot tell a model from the perfect network, and they are not counted.")
     trials = _trials_sentence(cells)
     if trials:
         lines.append(trials)
@@ -146,7 +147,8 @@ def wall_findings(study) -> list[str]:
     runs = A.wall_runs(study)
     loads = [x for r in runs for x in (r["load_before"], r["load_after"])]
     lines.append(f"- **Load**: the 1-min load average was {min(loads):.1f} to {max(loads):.1f} over the "
-                 f"{len(runs)} runs (2 cores, shared): the break scales and the real observations depend on it.")
+                 f"{len(runs)} runs (2 cores, shared): the break scales and the real observations are those of "
+                 "that load.")
     return lines
 
 
@@ -166,8 +168,8 @@ def wall_in_short(study) -> list[str]:
     summaries = A.summaries(A.cells(study))
     if summaries:
         parts = [f"the {kind} model is equivalent (±{A.MARGIN:g} pp) in {s.verdicts[EQUIVALENT]} of {s.cells}, "
-                 f"different in {s.verdicts[DIFFERENT]}, mean error size {s.mean_abs_error:.1f} pp"
-                 for kind, s in summaries.items()]
+                 f"different in {s.verdicts[DIFFERENT]}, real - model {_d(s.pooled.mean, s.pooled.half95)} "
+                 f"over their trials, mean error size {s.mean_abs_error:.1f} pp" for kind, s in summaries.items()]
         line += (" Calibrated on one run and predicting other seeds' runs (saturated runs left out), where the "
                  "real network differs from the perfect one " + "; ".join(parts) + ".")
     return [line]
@@ -337,9 +339,9 @@ def wall_section(study, figures: dict[str, Path], report: Path) -> list[str]:
     if old:
         lines += [f"*({old} runs of an older format in `study-wall/` are left out: they have no calibration "
                   "split.)*", ""]
-    breaks, _, _ = _break_lines(study)
     lines += ["**The protocol per repeat** (late responses / missing commands, %, after the warm-up trial; "
-              "✗: >= 1 % of either, the protocol broken)", "", *break_table(study), "", *breaks, "",
+              "✗: >= 1 % of either, the protocol broken; whether the break is stable: Findings)", "",
+              *break_table(study), "",
               "**Out-of-sample predictions** (per cell: its prediction runs' trials pooled, each paired with the "
               "same trial on the ideal engine; *trials for CI < effect*: how many trials with this spread the error's "
               "95 % CI needs to be narrower than real - perfect network)", "", *prediction_table(study), "",

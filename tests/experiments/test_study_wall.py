@@ -175,3 +175,14 @@ def test_the_correlated_model_shares_one_draw_per_agent_process_as_the_layout_ru
     out = predictions(tmp_path, runs)
     assert all(len(out[r["name"]][P.CORRELATED]) == 3 for r in runs if r["role"] == PREDICTION)
     assert "real − correlated model" in text
+
+
+def test_study_md_carries_the_section_once_with_its_findings_and_headline(tmp_path):
+    from experiments.study.report import render
+
+    _store(tmp_path, [_run(4, "per-robot", 50, 0, real=[50.0, 51.0], missing=0.2),
+                      _run(4, "per-robot", 50, 1, real=[10.0, 12.0, 11.0], missing=0.2)])
+    text = render(load_study(tmp_path), {}, tmp_path / "STUDY.md", "test", "engine")
+    assert text.count("## The real network beside the model") == 1
+    assert text.count("**Out-of-sample prediction.**") == 1 and text.count("- **Real network.** The wall clock") == 1
+    assert "| n4-per-robot-x50-r1 | prediction | 2010 |" in text and "none s" not in text
