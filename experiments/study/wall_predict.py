@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from experiments.provenance import engine_fingerprint
-from world.config import NetworkModel, Scenario, scenario_from_dict
+from world.config import ConfigError, NetworkModel, Scenario, scenario_from_dict
 
 PREDICTIONS_FILE = "study-wall-predictions.json"
 INDEPENDENT, CORRELATED = "independent", "correlated"
@@ -67,12 +67,24 @@ def calibration_for(run: dict[str, Any], runs: list[dict[str, Any]]) -> dict[str
     return min(found, key=lambda r: r["repeat"]) if found else None
 
 
+def stored_scenario(run: dict[str, Any]) -> Scenario:
+    """The measured trials' scenario as the run stored it; keys this engine no longer knows
+    are dropped (the stored runs outlive engine versions; new keys take their defaults)."""
+    try:
+        return scenario_from_dict(run["scenario"])
+    except ConfigError:
+        data = {k: v for k, v in run["scenario"].items() if k in Scenario.__struct_fields__}
+        if isinstance(data.get("network"), dict):
+            data["network"] = {k: v for k, v in data["network"].items() if k in NetworkModel.__struct_fields__}
+        return scenario_from_dict(data)
+
+
 def prediction_scenarios(run: dict[str, Any], calibration: dict[str, Any]) -> dict[str, Scenario]:
     """``run``'s trials under each model kind this engine has, from ``calibration``'s
     measurements (a different run: ValueError otherwise)."""
     if calibration["name"] == run["name"] or calibration["seed"] == run["seed"]:
         raise ValueError(f"{run['name']}: a run cannot be predicted from its own measurements")
-    s = scenario_from_dict(run["scenario"])
+    s = stored_scenario(run)
     args = (calibration["delay_quantiles_s"], float(calibration["scale"]), calibration["missing_commands"])
     out = {INDEPENDENT: measured_model(s, *args)}
     if has_correlated_model():
@@ -84,7 +96,7 @@ def _compute(run: dict[str, Any], runs: list[dict[str, Any]]) -> dict[str, Any]:
     from world.engine import run_ideal
 
     first = int(run.get("first_trial", 1))
-    s = scenario_from_dict(run["scenario"])
+    s = stored_scenario(run)
     entry: dict[str, Any] = {"virtual": run_ideal(s, first_trial=first).observation.tolist()}
     calibration = calibration_for(run, runs)
     if calibration is not None:

@@ -71,6 +71,14 @@ def test_a_prediction_uses_its_calibration_run_and_never_its_own_measurements(tm
     assert moved[pred["name"]][INDEPENDENT] == moved[pred["name"]]["virtual"]  # no delay, no loss: perfect
 
 
+def test_a_stored_scenario_outlives_a_field_the_engine_dropped():
+    run = _run(3, "one-process", 50, 1, real=[40.0, 41.0])
+    old = {**run, "scenario": {**run["scenario"], "retired": 1,
+                               "network": {**run["scenario"]["network"], "retired_too": 0.5}}}
+    assert P.stored_scenario(old) == P.stored_scenario(run) == Scenario(robots=3, targets=3, seed=2010,
+                                                                        duration=20.0, trials=2)
+
+
 def test_predictions_are_cached_per_engine_and_recomputed_when_it_changes(tmp_path, monkeypatch):
     runs = [_run(3, "one-process", 50, 0, real=[50.0, 52.0], missing=0.1),
             _run(3, "one-process", 50, 1, real=[40.0, 41.0])]
