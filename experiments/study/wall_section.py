@@ -162,9 +162,11 @@ def wall_in_short(study) -> list[str]:
         labels = [A.break_label(b) for b in found if (b.robots, b.layout) == (n, layout)]
         per.append(f"{'/'.join(labels)} (n = {n}, {layout})")
     _, stable, combos = _break_lines(study)
+    repeated = len({b.repeat for b in found}) > 1
     line = ("- **Real network.** The wall clock first breaks the protocol (>= 1 % late responses or missing "
-            f"commands) at time scale {'; '.join(per)}, over repeats on seeds {_seeds(study)}: the same in every "
-            f"repeat for {stable} of {combos}.")
+            f"commands) at time scale {'; '.join(per)}, "
+            + (f"over repeats on seeds {_seeds(study)}: the same in every repeat for {stable} of {combos}."
+               if repeated else f"one repeat (seed {_seeds(study)}): its stability is not tested."))
     summaries = A.summaries(A.cells(study))
     if summaries:
         parts = [f"the {kind} model is equivalent (±{A.MARGIN:g} pp) in {s.verdicts[EQUIVALENT]} of {s.cells}, "
