@@ -82,6 +82,7 @@ FLAG_OF_FIELD = {
     "network.decision_time": "--decision-time", "network.burst": "--burst",
     "network.radio": "--radio", "network.radio_width": "--radio-width",
     "network.command_loss": "--command-loss", "memory": "--memory", "extrapolate": "--extrapolate",
+    "forget_unanswered": "--forget-unanswered",
     "do1": "--do1", "do2": "--do2", "do3": "--do3",
     "predictive_tracking_range": "--predictive-tracking-range", "dr1": "--dr1", "dr2": "--dr2",
     "acmommt_weights": "--acmommt-weights", "acmommt_observed_weight": "--acmommt-observed-weight",
@@ -170,6 +171,9 @@ def mission_parser(prog: str = "launch.py", broker: bool = False) -> OneLinePars
              "memory (default 0: only this tick's responses)")
     add("--extrapolate", action="store_true", default=None,
         help="advance a remembered neighbour's position by its velocity x age")
+    add("--forget-unanswered", action="store_true", default=None,
+        help="disc radio, with --memory: drop a remembered neighbour believed within cr that sent "
+             "no response for this decision (lost, late, or gone: no ghosts of neighbours that left)")
     add("--clock", choices=["virtual", "wall"],
         help="networked: virtual (default; deterministic, simulated time) or wall (real timers, "
              "time scaled; NOT deterministic)")
@@ -229,7 +233,7 @@ def _burst(text: str) -> dict:
 SCENARIO_FLAGS = ("robots", "targets", "strategy", "seed", "trials", "duration", "dt", "alpha", "beta",
                   "attraction", "dynamics", "density_area", "target_speed", "search_leg", "search_wall",
                   "arena_size", "robot_max_speed", "target_max_speed", "max_turn_rate", "sensing_radius",
-                  "comm_radius", "memory", "extrapolate", *ACMOMMT_FIELDS)
+                  "comm_radius", "memory", "extrapolate", "forget_unanswered", *ACMOMMT_FIELDS)
 
 
 def scenario_from_args(args: argparse.Namespace) -> Scenario:

@@ -45,6 +45,9 @@ class RobotAgent:
         self._vel = np.zeros((n, 2))
         self._est = np.zeros((n, 2))
         self._mask = np.zeros(n, dtype=np.bool_)
+        # Who answered since our last decision (forget_unanswered, swarm.memory): every sender
+        # of the responses delivered for this decision point, on time or late.
+        self._answered = np.zeros(n, dtype=np.bool_)
         # The targets each robot's last report said it observed (A-CMOMMT's weights), kept
         # with that report (robot id -> target ids): only robots heard from have one.
         self._reported: dict[int, list[int]] = {}
@@ -58,6 +61,7 @@ class RobotAgent:
             self._table = search_headings(self.s.seed, trial, self.robot, self.s.search_legs)
             self._leg = -1
             self._sent[:] = NEVER  # a new trial: nobody heard yet
+            self._answered[:] = False
             self._reported.clear()
         # The wall rule from our own position, tick by tick, as the ideal engine applies it.
         leg = min(tick // self._leg_steps, len(self._table) - 1)
@@ -82,6 +86,7 @@ class RobotAgent:
         """Keep the reports that arrived (fresher than what we hold). One that comes after our
         decision (wall clock) is not wasted: it is memory for the next tick."""
         if heard.senders:
+            self._answered[np.asarray(heard.senders, dtype=np.int64)] = True
             sent, reported = self._sent, self._reported
             for j, tick, targets in zip(heard.senders, heard.sent, heard.targets, strict=True):
                 if tick > sent[j]:  # the reports remember_all will keep
@@ -96,14 +101,16 @@ class RobotAgent:
         (eqs. 3-9), as a command."""
         sensing = self._sensing
         self.decided = True
+        answered = self._answered.copy()
+        self._answered[:] = False  # what arrives from now on answers our next decision
         if not self._reads_observed:  # one compiled call: estimates, rows, control law
             fx, fy = decided_force(sensing.x, sensing.y, sensing.vx, sensing.vy, self._sent, self._pos,
-                                   self._vel, self._tick, self.memory, self._est, self._mask,
+                                   self._vel, answered, self._tick, self.memory, self._est, self._mask,
                                    np.asarray(sensing.target_ids, dtype=np.int64),
                                    np.asarray(sensing.target_x, dtype=np.float64),
                                    np.asarray(sensing.target_y, dtype=np.float64), self._heading, self.params)
             return wire.Command(robot=self.robot, fx=float(fx), fy=float(fy))
-        neighbour_estimates(sensing.x, sensing.y, self._sent, self._pos, self._vel, self._tick,
+        neighbour_estimates(sensing.x, sensing.y, self._sent, self._pos, self._vel, answered, self._tick,
                             self.memory, self._est, self._mask)
         tgt = _target_rows(np.asarray(sensing.target_ids, dtype=np.int64),
                            np.asarray(sensing.target_x, dtype=np.float64),
@@ -135,12 +142,12 @@ def _target_rows(ids, xs, ys):
 
 
 @njit(cache=True)
-def decided_force(x, y, vx, vy, sent, pos, vel, tick, mp, est, mask, target_ids, target_x, target_y,
+def decided_force(x, y, vx, vy, sent, pos, vel, answered, tick, mp, est, mask, target_ids, target_x, target_y,
                   heading, p):
     """One robot's force (swarm.control.control_force) from its memory row (swarm.memory) and
     its sensed targets, for the strategies that do not read the neighbours' observed targets:
     the neighbour rows in ascending id order, the targets in ascending id order."""
-    count = neighbour_estimates(x, y, sent, pos, vel, tick, mp, est, mask)
+    count = neighbour_estimates(x, y, sent, pos, vel, answered, tick, mp, est, mask)
     nbr = np.empty((count, 2))
     k = 0
     for j in range(mask.shape[0]):

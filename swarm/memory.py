@@ -15,6 +15,17 @@ attraction beyond it, and eqs. 3-4 count the robots inside the communication dis
 disc radio, with this tick's responses, the test passes for every neighbour heard (it is the
 broker's range test on the same numbers), so ``memory = 0`` is the paper's exchange exactly.
 
+With ``forget_unanswered`` (disc radio only, world.config) a robot also drops a remembered
+neighbour it believes within ``cr`` but that did not answer at this decision point: on the
+disc radio a neighbour that is really within ``cr`` is asked every tick, so its silence means
+its messages were lost, or late, or that it has left and the estimate is a ghost (a neighbour
+that left keeps counting while its stale position is inside ``cr``). "Answered" means a
+response from it reached the robot at this decision point: this tick's on time, or a late one
+of an earlier tick that arrives now (so under a latency that makes every response one tick
+late, neighbours in range keep answering); a response of this tick still in flight does not
+count. The dropped report is forgotten (sent = NEVER), as if never heard; a later response
+brings it back. docs/decisions.md #26.
+
 The memory is the robot's own state. A networked agent holds it as arrays over the other
 robots (tick, position, velocity of each one's last report); the ideal engine holds every
 robot's report ticks as an ``[n, n]`` array and the states they refer to in a ring of the
@@ -37,12 +48,14 @@ class MemoryParams(NamedTuple):
     extrapolate: bool
     dt: float
     comm_radius: float
+    forget_unanswered: bool  # drop a neighbour believed within cr that did not answer now
 
 
 def memory_params(scenario) -> MemoryParams:
     """MemoryParams of a validated Scenario."""
     return MemoryParams(horizon=int(scenario.memory), extrapolate=bool(scenario.extrapolate),
-                        dt=float(scenario.dt), comm_radius=float(scenario.comm_radius))
+                        dt=float(scenario.dt), comm_radius=float(scenario.comm_radius),
+                        forget_unanswered=bool(scenario.forget_unanswered))
 
 
 @njit(cache=True, inline="always")
@@ -62,6 +75,13 @@ def estimate(own_x, own_y, sent, x, y, vx, vy, tick, mp):
     return dx * dx + dy * dy <= mp.comm_radius * mp.comm_radius, x, y
 
 
+@njit(cache=True, inline="always")
+def forgets(counted, answered, mp) -> bool:
+    """forget_unanswered: whether a neighbour that :func:`estimate` counts (believed within cr)
+    is dropped from memory because it did not answer at this decision point."""
+    return mp.forget_unanswered and counted and not answered
+
+
 @njit(cache=True)
 def remember_all(sent, pos, vel, senders, ticks, xs, ys, vxs, vys) -> None:
     """Keep each report of a delivery that is fresher than what the memory row holds.
@@ -79,12 +99,17 @@ def remember_all(sent, pos, vel, senders, ticks, xs, ys, vxs, vys) -> None:
 
 
 @njit(cache=True)
-def neighbour_estimates(own_x, own_y, sent, pos, vel, tick, mp, est, mask) -> int:
+def neighbour_estimates(own_x, own_y, sent, pos, vel, answered, tick, mp, est, mask) -> int:
     """:func:`estimate` over one robot's memory row; fills est: float[n, 2] and mask: bool[n]
-    for swarm.control.control_force and returns the number of neighbours."""
+    for swarm.control.control_force and returns the number of neighbours. answered: bool[n],
+    who answered at this decision point (read with forget_unanswered only, which drops the
+    others it would count: sent[j] = NEVER)."""
     count = 0
     for j in range(sent.shape[0]):
         ok, x, y = estimate(own_x, own_y, sent[j], pos[j, 0], pos[j, 1], vel[j, 0], vel[j, 1], tick, mp)
+        if forgets(ok, answered[j], mp):
+            sent[j] = NEVER
+            ok = False
         mask[j] = ok
         est[j, 0] = x
         est[j, 1] = y

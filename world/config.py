@@ -128,6 +128,9 @@ class Scenario(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     # the paper's exchange); `extrapolate` advances a remembered position by velocity x age.
     memory: int = 0
     extrapolate: bool = False
+    # Disc radio: drop a remembered neighbour believed within cr that did not answer at this
+    # decision point (no ghosts of neighbours that left; docs/decisions.md #26). No effect at memory 0.
+    forget_unanswered: bool = False
 
     @property
     def robot_density(self) -> float:
@@ -239,6 +242,8 @@ def validate(s: Scenario) -> Scenario:
     _check(isinstance(s.memory, int) and not isinstance(s.memory, bool) and 0 <= s.memory <= MAX_MEMORY,
            f"memory must be an integer number of ticks in [0, {MAX_MEMORY}], got {s.memory!r}")
     _check(isinstance(s.extrapolate, bool), f"extrapolate must be true or false, got {s.extrapolate!r}")
+    _check(isinstance(s.forget_unanswered, bool),
+           f"forget_unanswered must be true or false, got {s.forget_unanswered!r}")
     net = s.network
     _probability("network.loss", net.loss)
     for name in ("latency", "jitter", "decision_time"):
@@ -255,6 +260,11 @@ def validate(s: Scenario) -> Scenario:
     _check(net.delay_model in DELAY_MODELS,
            f"network.delay_model must be one of {', '.join(DELAY_MODELS)}, got {net.delay_model!r}")
     _check(net.radio in RADIOS, f"network.radio must be one of {', '.join(RADIOS)}, got {net.radio!r}")
+    # On the soft radio a neighbour within cr is heard with probability 1/2 to 1: its silence is
+    # not evidence that it has gone (docs/decisions.md #26).
+    _check(not s.forget_unanswered or net.radio == "disc",
+           "forget_unanswered needs network.radio disc (on the soft radio a silent neighbour within "
+           "cr may simply not have been received)")
     _finite("network.radio_width", net.radio_width)
     _check(net.radio_width > 0, f"network.radio_width must be > 0 (metres), got {net.radio_width}")
     table = net.delay_table

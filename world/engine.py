@@ -28,9 +28,9 @@ from metrics.coverage import covered_area, work_rows
 from metrics.observation import observed_fraction, sensed_targets
 from swarm.control import ACMOMMT, control_force, control_params, density_weights, search_heading_at_wall
 from swarm.dynamics import apply_dynamics, dynamics_params
-from swarm.memory import NEVER, estimate, memory_params
+from swarm.memory import NEVER, estimate, forgets, memory_params
 from world.config import Scenario
-from world.inflight import empty_history, empty_queue, hold_late, record_state, release_due
+from world.inflight import empty_history, empty_queue, hold_late, mark_due, record_state, release_due
 from world.local_step import LOCAL_MIN_N, local_force, local_lists, observed_rows_needed
 from world.network import (
     COUNTER_NAMES,
@@ -130,21 +130,24 @@ def _same(a, b) -> bool:
 
 
 @njit(cache=True, inline="always")
-def _hear(known, arrival, t, mem_sent, q_sent, q_delay, horizon, npar) -> None:
+def _hear(known, arrival, t, mem_sent, q_sent, q_delay, horizon, npar, answered) -> None:
     """This tick's responses into every robot's memory (mem_sent[i, j]: the tick of i's
-    freshest report of j); late ones into the queue."""
+    freshest report of j); late ones into the queue. answered[i, j] (already True for the late
+    ones heard now, mark_due) becomes True for the ones on time too."""
     n = known.shape[0]
     for i in range(n):
         for j in range(n):
             if known[i, j]:
                 mem_sent[i, j] = t  # this tick's report is always the freshest
+                answered[i, j] = True
             elif horizon > 0 and arrival[i, j] < np.inf:
                 hold_late(q_sent, q_delay, i, j, t, arrival[i, j], horizon, npar)
 
 
 @njit(cache=True, inline="always")
-def _neighbours(robot_pos, i, t, mem_sent, hist_pos, hist_vel, mp, est, mask) -> int:
-    """swarm.memory.estimate for each report robot i holds (states from the history ring)."""
+def _neighbours(robot_pos, i, t, mem_sent, hist_pos, hist_vel, mp, est, mask, answered) -> int:
+    """swarm.memory.estimate for each report robot i holds (states from the history ring),
+    dropping the ones swarm.memory.forgets (answered: who answered i at this decision point)."""
     count = 0
     slots = hist_pos.shape[0]
     for j in range(robot_pos.shape[0]):
@@ -155,6 +158,9 @@ def _neighbours(robot_pos, i, t, mem_sent, hist_pos, hist_vel, mp, est, mask) ->
         h = sent % slots
         ok, x, y = estimate(robot_pos[i, 0], robot_pos[i, 1], sent, hist_pos[h, j, 0], hist_pos[h, j, 1],
                             hist_vel[h, j, 0], hist_vel[h, j, 1], t, mp)
+        if forgets(ok, answered[i, j], mp):
+            mem_sent[i, j] = NEVER
+            ok = False
         mask[j] = ok
         est[j, 0] = x
         est[j, 1] = y
@@ -246,6 +252,7 @@ def simulate_trial(robot_pos, robot_vel, robot_heading, robot_turn, target_pos, 
     search_heading = np.empty(n)  # this leg's search headings, after the wall rule
     current_leg = -1
     mem_sent = np.full((nn, nn), NEVER, dtype=np.int64)
+    answered = np.zeros((nn, nn), dtype=np.bool_)  # who answered whom at this decision point
     hist_pos, hist_vel = empty_history(n, horizon)
     # A-CMOMMT reads what each report said it observed: the sensed rows of the tick it was sent.
     observes = cp.strategy == ACMOMMT and not direct
@@ -263,6 +270,8 @@ def simulate_trial(robot_pos, robot_vel, robot_heading, robot_turn, target_pos, 
         if not direct:
             record_state(hist_pos, hist_vel, t, robot_pos, robot_vel)
         if horizon > 0:
+            if mp.forget_unanswered:
+                mark_due(q_sent, t, answered)  # late responses heard now (_hear adds this tick's)
             release_due(q_sent, q_delay, t, mem_sent, unused_delay)
         if local:
             heard_at, heard, sensed_at, sensed_list = local_lists(robot_pos, target_pos, bad, key, t, npar, table,
@@ -274,7 +283,7 @@ def simulate_trial(robot_pos, robot_vel, robot_heading, robot_turn, target_pos, 
             known_neighbours(robot_pos, bad, key, t, npar, table, known, arrival, counters)
             sensed_targets(robot_pos, target_pos, cp.sensing_radius, sensed)
         if not direct:
-            _hear(known, arrival, t, mem_sent, q_sent, q_delay, horizon, npar)
+            _hear(known, arrival, t, mem_sent, q_sent, q_delay, horizon, npar, answered)
         if observes:
             hist_sensed[t % hist_sensed.shape[0]] = sensed
         leg = t // leg_steps
@@ -291,7 +300,7 @@ def simulate_trial(robot_pos, robot_vel, robot_heading, robot_turn, target_pos, 
                 fx, fy = control_force(robot_pos[i], robot_vel[i], robot_pos, known[i], sensed,
                                        target_pos, sensed[i], search_heading[i], cp)
             else:
-                _neighbours(robot_pos, i, t, mem_sent, hist_pos, hist_vel, mp, est, mask)
+                _neighbours(robot_pos, i, t, mem_sent, hist_pos, hist_vel, mp, est, mask, answered)
                 if observes:  # what each remembered report said it observed, of its own tick
                     _observed_rows(i, mem_sent, hist_sensed, mask, est_observed)
                 fx, fy = control_force(robot_pos[i], robot_vel[i], est, mask, est_observed,

@@ -61,6 +61,16 @@ def hold_late(q_sent, q_delay, requester, responder, tick, total_delay, horizon,
 
 
 @njit(cache=True)
+def mark_due(q_sent, tick, out) -> None:
+    """out[i, j] = a response of j is due to reach i at ``tick`` (before release_due empties
+    the slot): who answers at this decision point with a late response (forget_unanswered)."""
+    slot = tick % q_sent.shape[0]
+    for i in range(out.shape[0]):
+        for j in range(out.shape[1]):
+            out[i, j] = q_sent[slot, i, j] != NEVER
+
+
+@njit(cache=True)
 def release_due(q_sent, q_delay, tick, sent, delay) -> int:
     """Hand every response heard at ``tick`` to sent[i, j] (the tick of requester i's freshest
     report of j, kept if fresher) and delay[i, j]; empty the slot; return how many."""

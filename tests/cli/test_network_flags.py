@@ -22,3 +22,8 @@ def test_the_help_says_what_latency_and_jitter_mean():
     text = " ".join(mission_parser().format_help().split())
     assert "--latency L --jitter L is L + U[0, L)" in text
     assert "latency + JITTER x Exp(1), minimum L, mean L + JITTER" in text
+
+
+def test_forget_unanswered_flag():
+    assert scenario("--memory", "3", "--forget-unanswered").forget_unanswered is True
+    assert scenario("--memory", "3").forget_unanswered is False

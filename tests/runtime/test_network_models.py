@@ -1,11 +1,13 @@
 """Issue 19's network-model features on the networked virtual clock, bit for bit against the
 ideal engine (broker and agents over real Zenoh sessions, as tests/runtime/test_broker.py)."""
 
+import numpy as np
 import pytest
 
 from runtime.local import run_in_process
 from tests.runtime.test_broker import STAT, assert_same_as_ideal
 from world.config import NetworkModel, Scenario
+from world.engine import run_ideal
 
 
 @pytest.mark.timeout(120)
@@ -45,3 +47,18 @@ async def test_wall_clock_too_old_are_the_late_responses_nobody_keeps(memory):
         assert too_old == late
     else:
         assert 0 < too_old < late
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("strategy, memory, extrapolate, network", [
+    ("ldrt", 3, True, NetworkModel(loss=0.2, latency=0.2, jitter=0.4)),
+    ("apf", 2, False, NetworkModel(latency=0.3, jitter=0.5, delay_model="exponential")),
+    ("acmommt", 4, False, NetworkModel(loss=0.3)),
+], ids=["ldrt-loss-latency", "apf-exponential", "acmommt-loss"])
+async def test_forget_unanswered_equals_the_ideal_engine(strategy, memory, extrapolate, network):
+    s = Scenario(robots=6, targets=6, strategy=strategy, seed=13, duration=120.0, trials=2, memory=memory,
+                 extrapolate=extrapolate, forget_unanswered=True, network=network)
+    broker = await run_in_process(s, robots_per_node=2)
+    assert_same_as_ideal(s, broker)
+    ghosts = run_ideal(s.replace(forget_unanswered=False), record=True)
+    assert not np.array_equal(ghosts.robot_positions[0], broker.trials[0].robot_positions)  # it mattered

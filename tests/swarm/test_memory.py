@@ -6,8 +6,9 @@ import pytest
 from swarm.memory import NEVER, MemoryParams, estimate, neighbour_estimates, remember_all
 
 
-def params(horizon, extrapolate=False):
-    return MemoryParams(horizon=horizon, extrapolate=extrapolate, dt=1.0, comm_radius=30.0)
+def params(horizon, extrapolate=False, forget_unanswered=False):
+    return MemoryParams(horizon=horizon, extrapolate=extrapolate, dt=1.0, comm_radius=30.0,
+                        forget_unanswered=forget_unanswered)
 
 
 @pytest.mark.parametrize("horizon, age, used", [(0, 0, True), (0, 1, False), (1, 1, True),
@@ -55,6 +56,23 @@ def test_row_estimates_count_and_mask():
     pos = np.array([[0.0, 0.0], [10.0, 0.0], [0.0, 10.0], [40.0, 0.0]])
     est = np.zeros((4, 2))
     mask = np.zeros(4, dtype=np.bool_)
-    count = neighbour_estimates(0.0, 0.0, sent, pos, np.zeros((4, 2)), 10, params(2), est, mask)
+    nobody = np.zeros(4, dtype=np.bool_)
+    count = neighbour_estimates(0.0, 0.0, sent, pos, np.zeros((4, 2)), nobody, 10, params(2), est, mask)
     assert mask.tolist() == [False, True, False, False]  # never; age 1; age 5 > 2; beyond cr
     assert count == 1 and est[1].tolist() == [10.0, 0.0]
+
+
+def test_forget_unanswered_drops_the_silent_neighbours_believed_within_cr():
+    # 1: age 1 within cr, silent -> dropped; 2: within cr and answered -> kept; 3: believed
+    # beyond cr -> not counted, but kept in memory (it may come back); 0: never heard.
+    sent = np.array([NEVER, 9, 10, 9], dtype=np.int64)
+    pos = np.array([[0.0, 0.0], [10.0, 0.0], [0.0, 10.0], [40.0, 0.0]])
+    answered = np.array([False, False, True, False])
+    est, mask = np.zeros((4, 2)), np.zeros(4, dtype=np.bool_)
+    kept = sent.copy()
+    assert neighbour_estimates(0.0, 0.0, kept, pos, np.zeros((4, 2)), answered, 10, params(2), est, mask) == 2
+    assert kept.tolist() == sent.tolist()  # without the flag nothing is forgotten (the ghost stays)
+    count = neighbour_estimates(0.0, 0.0, sent, pos, np.zeros((4, 2)), answered, 10,
+                                params(2, forget_unanswered=True), est, mask)
+    assert count == 1 and mask.tolist() == [False, False, True, False]
+    assert sent.tolist() == [NEVER, NEVER, 10, 9]
