@@ -78,7 +78,7 @@ FLAG_OF_FIELD = {
     "arena_size": "--arena-size", "density": "--density", "robot_max_speed": "--robot-max-speed",
     "target_max_speed": "--target-max-speed", "max_turn_rate": "--max-turn-rate",
     "network.loss": "--loss", "network.latency": "--latency", "network.jitter": "--jitter",
-    "network.delay_model": "--delay-model",
+    "network.delay_model": "--delay-model", "network.delay_groups": "--delay-groups",
     "network.decision_time": "--decision-time", "network.burst": "--burst",
     "network.radio": "--radio", "network.radio_width": "--radio-width",
     "network.command_loss": "--command-loss", "memory": "--memory", "extrapolate": "--extrapolate",
@@ -159,6 +159,10 @@ def mission_parser(prog: str = "launch.py", broker: bool = False) -> OneLinePars
         help="shape of the extra delay: uniform (default): latency + U[0, JITTER), so --latency L "
              "--jitter L is L + U[0, L); exponential: latency + JITTER x Exp(1), minimum L, mean "
              "L + JITTER, unbounded")
+    add("--delay-groups", type=int, metavar="G",
+        help="with a network.delay_table (--config): 0 (default) a table draw per message; G >= 1 "
+             "one draw per tick for each of G groups of robots, shared by all their messages, the "
+             "groups as launch.py's agent processes with --agents-per-process ceil(n/G)")
     add("--decision-time", type=float, help="when robots decide, s after tick start (default 0.5)")
     add("--radio", choices=RADIOS,
         help="disc (default): delivery within --comm-radius only; soft: each message received with "
@@ -266,8 +270,8 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
         fail("--loss and --burst cannot be combined: --burst replaces --loss (give the loss in "
              "each state as --burst PGB,PBG,LOSS_GOOD,LOSS_BAD)", prog)
     network = dict(data.get("network") or {})
-    for field in ("loss", "latency", "jitter", "delay_model", "decision_time", "radio", "radio_width",
-                  "command_loss"):
+    for field in ("loss", "latency", "jitter", "delay_model", "delay_groups", "decision_time", "radio",
+                  "radio_width", "command_loss"):
         value = getattr(args, field)
         if value is not None:
             network[field] = value

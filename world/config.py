@@ -69,6 +69,10 @@ class NetworkModel(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     # Empirical delay distribution: quantiles at equally spaced probabilities 0..1 (seconds),
     # added to latency + jitter * u; empty: none. Measured real delays are fed back this way.
     delay_table: tuple[float, ...] = ()
+    # 0: each message draws its own delay_table quantile; g >= 1: one draw per (group, tick),
+    # shared by every message the group's robots send, the robots split into g agent processes
+    # as launch.py splits them (world.network.delay_group_size): correlated delays.
+    delay_groups: int = 0
     command_loss: float = 0.0  # probability that a robot's command misses its tick (zero force)
 
     @property
@@ -275,6 +279,10 @@ def validate(s: Scenario) -> Scenario:
         _check(value >= 0, f"network.delay_table entries must be >= 0 seconds, got {value}")
     _check(all(a <= b for a, b in zip(table, table[1:], strict=False)),
            "network.delay_table must be non-decreasing (quantiles at probabilities 0..1)")
+    _check(isinstance(net.delay_groups, int) and not isinstance(net.delay_groups, bool)
+           and 0 <= net.delay_groups <= s.robots,
+           f"network.delay_groups must be an integer in [0, robots = {s.robots}] (0: a delay_table "
+           f"draw per message), got {net.delay_groups!r}")
     _probability("network.command_loss", net.command_loss)
     return s
 

@@ -27,7 +27,12 @@ draw, before loss applies. A message's delay is ``latency + jitter * x`` with x 
 message's delay draw u ~ U[0, 1): ``delay_model`` "uniform" x = u (so at most latency +
 jitter), "exponential" x = -log(1 - u) ~ Exp(1) (a shifted exponential: minimum latency, mean
 latency + jitter, unbounded), plus, when the model has a ``delay_table`` (an empirical
-distribution, e.g. measured on a real network), that table's quantile at another draw.
+distribution, e.g. measured on a real network), that table's quantile at another draw: the
+message's own (``delay_groups`` 0), or with ``delay_groups`` g >= 1 one draw per group of
+robots and tick, shared by every message the group's robots send that tick (requests and
+responses): the robots split into agent processes as ``launch.py`` does with
+``--agents-per-process ceil(n / g)`` (:func:`delay_group_size`), so one slow process delays
+all its robots at once.
 
 A command (the force a robot asks for) misses its tick with probability ``command_loss``:
 the robot then gets zero force that tick, as in the wall clock when a command comes late.
@@ -47,6 +52,7 @@ REQUEST, RESPONSE, CHAIN, REQUEST_DELAY, RESPONSE_DELAY = 0, 1, 2, 3, 4
 # Draw kinds added with the soft radio, the delay table and command loss (the ones above keep
 # their numbers, so the disc model draws exactly what it drew before).
 REQUEST_RADIO, RESPONSE_RADIO, REQUEST_TABLE, RESPONSE_TABLE, COMMAND, CHAIN_START = 5, 6, 7, 8, 9, 10
+GROUP_TABLE = 11  # the delay table's draw of one group of robots (delay_groups) per tick
 DISC, SOFT = 0, 1
 DELAY_QUANTILES = 101  # an empirical delay distribution as its 0, 1, ..., 100 % quantiles
 RADIO_CODES = {"disc": DISC, "soft": SOFT}
@@ -79,6 +85,7 @@ class NetworkParams(NamedTuple):
     radio_width: float
     has_delay_table: bool  # the table itself is an array argument (delay_table()): an array
     # inside this tuple would cost a reference count at every use in the compiled loops
+    group_size: int  # robots per delay group (delay_group_size); 0: a table draw per message
     command_loss: float
     dt: float  # the tick, for late arrivals
     horizon: int  # the memory K (Scenario.memory): a late response heard later is too old
@@ -104,6 +111,7 @@ def network_params(scenario) -> NetworkParams:
         radio=RADIO_CODES[net.radio],
         radio_width=float(net.radio_width),
         has_delay_table=bool(net.delay_table),
+        group_size=delay_group_size(scenario.robots, net.delay_groups),
         command_loss=float(net.command_loss),
         dt=float(scenario.dt),
         horizon=int(scenario.memory),
@@ -161,6 +169,16 @@ def jitter_shape(u, p) -> float:
     return u
 
 
+def delay_group_size(robots: int, groups: int) -> int:
+    """Robots per delay group when ``robots`` are split into ``groups`` agent processes as
+    ``launch.py agent --agents-per-process K`` splits its ids (contiguous chunks of K =
+    ceil(robots / groups), robot i in group i // K: 1 group is the one-process layout,
+    ``robots`` groups one robot per process); 0 for groups = 0 (no grouping). The number of
+    distinct groups is ceil(robots / K), which can be fewer than ``groups`` (7 robots in 4
+    groups: K = 2, groups {0, 1}, {2, 3}, {4, 5}, {6})."""
+    return 0 if groups == 0 else -(-robots // groups)
+
+
 def delay_table(scenario) -> np.ndarray:
     """The scenario's delay table as float[DELAY_QUANTILES]: quantiles at 0, 1/100, ..., 1 of
     the one given (k quantiles at equally spaced probabilities), linear in between, so exact
@@ -173,14 +191,18 @@ def delay_table(scenario) -> np.ndarray:
 
 
 @njit(cache=True)
-def table_delay(table, key, tick, sender, receiver, kind) -> float:
-    """The delay table's share of one message's delay: its quantile at the message's own draw.
+def table_delay(table, key, tick, sender, receiver, kind, p) -> float:
+    """The delay table's share of one message's delay: its quantile at the message's own draw,
+    or (p.group_size > 0) at the one draw of the sender's delay group for this tick.
 
     request_fate and response_fate add it (when p.has_delay_table), not link_fate: an array
     passed through an inlined function costs reference counts on every message, table or not
     (the two fates' arrays cost the lossy path 4-7 % against three inlined copies of their code,
     the price of one copy).
     """
+    if p.group_size > 0:
+        group = sender // p.group_size
+        return table_quantile(table, draw(key, tick, group, group, GROUP_TABLE))
     table_kind = REQUEST_TABLE if kind == REQUEST else RESPONSE_TABLE
     return table_quantile(table, draw(key, tick, sender, receiver, table_kind))
 
@@ -269,7 +291,7 @@ def request_fate(pos, link_bad, key, tick, i, j, p, table, counters) -> float:
         counters[LOST_REQUESTS] += 1
         return np.inf
     if p.has_delay_table:
-        delay += table_delay(table, key, tick, i, j, REQUEST)
+        delay += table_delay(table, key, tick, i, j, REQUEST, p)
     if delay > p.decision_time:
         counters[LATE_REQUESTS] += 1
     return delay
@@ -287,7 +309,7 @@ def response_fate(pos, link_bad, key, tick, j, i, request_delay, p, table, count
         counters[LOST_RESPONSES] += 1
         return np.inf
     if p.has_delay_table:
-        delay += table_delay(table, key, tick, j, i, RESPONSE)
+        delay += table_delay(table, key, tick, j, i, RESPONSE, p)
     arrival = request_delay + delay
     if arrival > p.decision_time:
         counters[LATE_RESPONSES] += 1

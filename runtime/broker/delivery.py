@@ -13,6 +13,7 @@ targets of a tick come back as lists per receiver in the same form.
 
 from __future__ import annotations
 
+import msgspec
 import numpy as np
 from numba import njit
 
@@ -164,7 +165,8 @@ def warm_up(s: Scenario) -> None:
     Loading numba's cached machine code costs ~0.5 s on the first call; doing it while the
     agents start up keeps it out of the first tick.
     """
-    tiny = s.replace(robots=2, targets=1, trials=1, duration=s.dt)
+    network = msgspec.structs.replace(s.network, delay_groups=min(s.network.delay_groups, 2))  # <= robots
+    tiny = s.replace(robots=2, targets=1, trials=1, duration=s.dt, network=network)
     w = initial_world(tiny, 0)
     npar = network_params(tiny)
     table = delay_table(tiny)

@@ -27,3 +27,12 @@ def test_the_help_says_what_latency_and_jitter_mean():
 def test_forget_unanswered_flag():
     assert scenario("--memory", "3", "--forget-unanswered").forget_unanswered is True
     assert scenario("--memory", "3").forget_unanswered is False
+
+
+def test_delay_groups_flag(capsys):
+    assert scenario("--delay-groups", "3").network.delay_groups == 3
+    with pytest.raises(SystemExit) as refused:
+        scenario("--robots", "4", "--delay-groups", "5")
+    assert refused.value.code == 2
+    assert capsys.readouterr().err.strip() == ("launch.py: error: --delay-groups must be an integer in "
+                                               "[0, robots = 4] (0: a delay_table draw per message), got 5")

@@ -62,3 +62,16 @@ async def test_forget_unanswered_equals_the_ideal_engine(strategy, memory, extra
     assert_same_as_ideal(s, broker)
     ghosts = run_ideal(s.replace(forget_unanswered=False), record=True)
     assert not np.array_equal(ghosts.robot_positions[0], broker.trials[0].robot_positions)  # it mattered
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("groups, per_node", [(1, 2), (3, 3), (6, 1)])
+async def test_correlated_delays_equal_the_ideal_engine(groups, per_node):
+    # the model's groups need not be the test's process layout: the draw is the broker's
+    s = Scenario(robots=6, targets=6, seed=14, duration=120.0, trials=2, memory=2,
+                 network=NetworkModel(loss=0.1, delay_table=(0.05, 0.2, 0.9), delay_groups=groups))
+    broker = await run_in_process(s, robots_per_node=per_node)
+    assert_same_as_ideal(s, broker)
+    independent = run_ideal(s.replace(network=NetworkModel(loss=0.1, delay_table=(0.05, 0.2, 0.9))))
+    assert independent.messages["responses_late"].sum() != sum(int(r.counters[STAT["responses_late"]])
+                                                              for r in broker.trials)
