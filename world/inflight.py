@@ -48,7 +48,8 @@ def record_state(hist_pos, hist_vel, tick, pos, vel) -> None:
 @njit(cache=True)
 def hold_late(q_sent, q_delay, requester, responder, tick, total_delay, horizon, p) -> bool:
     """Queue responder's late response of ``tick`` to requester; False if it would be too old
-    to use when heard (more than ``horizon`` ticks)."""
+    to use when heard (more than ``horizon`` ticks: world.network.response_fate counted it
+    ``responses_too_old`` by the same test)."""
     after = late_ticks(total_delay, p)
     if after > horizon:
         return False
@@ -57,6 +58,16 @@ def hold_late(q_sent, q_delay, requester, responder, tick, total_delay, horizon,
         q_sent[slot, requester, responder] = tick
         q_delay[slot, requester, responder] = total_delay
     return True
+
+
+@njit(cache=True)
+def mark_due(q_sent, tick, out) -> None:
+    """out[i, j] = a response of j is due to reach i at ``tick`` (before release_due empties
+    the slot): who answers at this decision point with a late response (forget_unanswered)."""
+    slot = tick % q_sent.shape[0]
+    for i in range(out.shape[0]):
+        for j in range(out.shape[1]):
+            out[i, j] = q_sent[slot, i, j] != NEVER
 
 
 @njit(cache=True)

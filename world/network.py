@@ -7,7 +7,8 @@ delivery at a time, as messages arrive) get the same outcome for the same messag
 
 Semantics, per tick ``t`` and ordered pair of robots (i, j) with ``|q_i - q_j| <= cr``:
 
-1. i's request reaches j unless lost; it arrives ``latency + jitter * u`` after tick start.
+1. i's request reaches j unless lost; it arrives one message delay (:func:`message_fate`)
+   after tick start.
 2. j answers every request it receives; the response reaches i unless lost, arriving
    one more message delay after the request arrived.
 3. i hears j's response at its decision (``decision_time`` after tick start) iff both
@@ -22,9 +23,16 @@ request i->j uses the state of link (i, j), the response j->i that of link (j, i
 The radio decides who can hear whom. ``disc``: every pair within ``cr`` (the paper's
 communication range), nobody beyond. ``soft``: every pair may, each message received with
 probability :func:`reception_probability` (a logistic in distance, 1/2 at ``cr``), on its own
-draw, before loss applies. A message's delay is ``latency + jitter * u`` plus, when the model
-has a ``delay_table`` (an empirical distribution, e.g. measured on a real network), that
-table's quantile at another draw.
+draw, before loss applies. A message's delay is ``latency + jitter * x`` with x from the
+message's delay draw u ~ U[0, 1): ``delay_model`` "uniform" x = u (so at most latency +
+jitter), "exponential" x = -log(1 - u) ~ Exp(1) (a shifted exponential: minimum latency, mean
+latency + jitter, unbounded), plus, when the model has a ``delay_table`` (an empirical
+distribution, e.g. measured on a real network), that table's quantile at another draw: the
+message's own (``delay_groups`` 0), or with ``delay_groups`` g >= 1 one draw per group of
+robots and tick, shared by every message the group's robots send that tick (requests and
+responses): the robots split into agent processes as ``launch.py`` does with
+``--agents-per-process ceil(n / g)`` (:func:`delay_group_size`), so one slow process delays
+all its robots at once.
 
 A command (the force a robot asks for) misses its tick with probability ``command_loss``:
 the robot then gets zero force that tick, as in the wall clock when a command comes late.
@@ -44,14 +52,18 @@ REQUEST, RESPONSE, CHAIN, REQUEST_DELAY, RESPONSE_DELAY = 0, 1, 2, 3, 4
 # Draw kinds added with the soft radio, the delay table and command loss (the ones above keep
 # their numbers, so the disc model draws exactly what it drew before).
 REQUEST_RADIO, RESPONSE_RADIO, REQUEST_TABLE, RESPONSE_TABLE, COMMAND, CHAIN_START = 5, 6, 7, 8, 9, 10
+GROUP_TABLE = 11  # the delay table's draw of one group of robots (delay_groups) per tick
 DISC, SOFT = 0, 1
 DELAY_QUANTILES = 101  # an empirical delay distribution as its 0, 1, ..., 100 % quantiles
 RADIO_CODES = {"disc": DISC, "soft": SOFT}
 
-# Per-tick message counters (ideal engine and broker report the same ones).
+# Per-tick message counters (ideal engine and broker report the same ones). responses_too_old:
+# of the late responses, those heard more than the memory horizon K ticks after they were sent
+# (late_ticks > K), which no robot can use (world.inflight drops them; with K = 0 every late one).
 SENT_REQUESTS, LOST_REQUESTS, LATE_REQUESTS, SENT_RESPONSES, LOST_RESPONSES, LATE_RESPONSES = range(6)
+TOO_OLD_RESPONSES = 6
 COUNTER_NAMES = ("requests_in_range", "requests_lost", "requests_late",
-                 "responses_sent", "responses_lost", "responses_late")
+                 "responses_sent", "responses_lost", "responses_late", "responses_too_old")
 
 
 class NetworkParams(NamedTuple):
@@ -66,14 +78,17 @@ class NetworkParams(NamedTuple):
     loss_bad: float
     latency: float
     jitter: float
+    exponential: bool  # delay_model "exponential" (else "uniform")
     decision_time: float
     perfect: bool  # nothing can be lost or late: skip the draws
     radio: int  # DISC or SOFT
     radio_width: float
     has_delay_table: bool  # the table itself is an array argument (delay_table()): an array
     # inside this tuple would cost a reference count at every use in the compiled loops
+    group_size: int  # robots per delay group (delay_group_size); 0: a table draw per message
     command_loss: float
     dt: float  # the tick, for late arrivals
+    horizon: int  # the memory K (Scenario.memory): a late response heard later is too old
 
 
 def network_params(scenario) -> NetworkParams:
@@ -90,13 +105,16 @@ def network_params(scenario) -> NetworkParams:
         loss_bad=float(burst.loss_bad) if burst else 0.0,
         latency=float(net.latency),
         jitter=float(net.jitter),
+        exponential=net.delay_model == "exponential",
         decision_time=float(net.decision_time),
         perfect=net.is_perfect,
         radio=RADIO_CODES[net.radio],
         radio_width=float(net.radio_width),
         has_delay_table=bool(net.delay_table),
+        group_size=delay_group_size(scenario.robots, net.delay_groups),
         command_loss=float(net.command_loss),
         dt=float(scenario.dt),
+        horizon=int(scenario.memory),
     )
 
 
@@ -138,8 +156,27 @@ def message_fate(link_bad, key, tick, sender, receiver, kind, p):
     delay = p.latency
     if p.jitter > 0.0:
         delay_kind = REQUEST_DELAY if kind == REQUEST else RESPONSE_DELAY
-        delay += p.jitter * draw(key, tick, sender, receiver, delay_kind)
+        delay += p.jitter * jitter_shape(draw(key, tick, sender, receiver, delay_kind), p)
     return delivered, delay
+
+
+@njit(cache=True, inline="always")
+def jitter_shape(u, p) -> float:
+    """The delay beyond ``latency``, in units of ``jitter``, from the message's draw u ~ U[0, 1):
+    u itself ("uniform") or the Exp(1) quantile -log(1 - u) ("exponential", by inversion)."""
+    if p.exponential:
+        return -math.log1p(-u)
+    return u
+
+
+def delay_group_size(robots: int, groups: int) -> int:
+    """Robots per delay group when ``robots`` are split into ``groups`` agent processes as
+    ``launch.py agent --agents-per-process K`` splits its ids (contiguous chunks of K =
+    ceil(robots / groups), robot i in group i // K: 1 group is the one-process layout,
+    ``robots`` groups one robot per process); 0 for groups = 0 (no grouping). The number of
+    distinct groups is ceil(robots / K), which can be fewer than ``groups`` (7 robots in 4
+    groups: K = 2, groups {0, 1}, {2, 3}, {4, 5}, {6})."""
+    return 0 if groups == 0 else -(-robots // groups)
 
 
 def delay_table(scenario) -> np.ndarray:
@@ -154,14 +191,18 @@ def delay_table(scenario) -> np.ndarray:
 
 
 @njit(cache=True)
-def table_delay(table, key, tick, sender, receiver, kind) -> float:
-    """The delay table's share of one message's delay: its quantile at the message's own draw.
+def table_delay(table, key, tick, sender, receiver, kind, p) -> float:
+    """The delay table's share of one message's delay: its quantile at the message's own draw,
+    or (p.group_size > 0) at the one draw of the sender's delay group for this tick.
 
     request_fate and response_fate add it (when p.has_delay_table), not link_fate: an array
     passed through an inlined function costs reference counts on every message, table or not
     (the two fates' arrays cost the lossy path 4-7 % against three inlined copies of their code,
     the price of one copy).
     """
+    if p.group_size > 0:
+        group = sender // p.group_size
+        return table_quantile(table, draw(key, tick, group, group, GROUP_TABLE))
     table_kind = REQUEST_TABLE if kind == REQUEST else RESPONSE_TABLE
     return table_quantile(table, draw(key, tick, sender, receiver, table_kind))
 
@@ -250,7 +291,7 @@ def request_fate(pos, link_bad, key, tick, i, j, p, table, counters) -> float:
         counters[LOST_REQUESTS] += 1
         return np.inf
     if p.has_delay_table:
-        delay += table_delay(table, key, tick, i, j, REQUEST)
+        delay += table_delay(table, key, tick, i, j, REQUEST, p)
     if delay > p.decision_time:
         counters[LATE_REQUESTS] += 1
     return delay
@@ -259,18 +300,21 @@ def request_fate(pos, link_bad, key, tick, i, j, p, table, counters) -> float:
 @njit(cache=True, inline="always")
 def response_fate(pos, link_bad, key, tick, j, i, request_delay, p, table, counters) -> float:
     """Robot j's response to robot i's request that arrived ``request_delay`` s after the tick
-    start (steps 2-3 above), counted (sent; lost, or late if after i's decision point): its
-    arrival at i in seconds after the tick start, inf if lost."""
+    start (steps 2-3 above), counted (sent; lost, or late if after i's decision point, and too
+    old too if heard more than K ticks after it was sent): its arrival at i in seconds after the
+    tick start, inf if lost."""
     counters[SENT_RESPONSES] += 1
     delivered, delay = link_fate(pos, link_bad, key, tick, j, i, RESPONSE, p)
     if not delivered:
         counters[LOST_RESPONSES] += 1
         return np.inf
     if p.has_delay_table:
-        delay += table_delay(table, key, tick, j, i, RESPONSE)
+        delay += table_delay(table, key, tick, j, i, RESPONSE, p)
     arrival = request_delay + delay
     if arrival > p.decision_time:
         counters[LATE_RESPONSES] += 1
+        if late_ticks(arrival, p) > p.horizon:  # world.inflight.hold_late's test
+            counters[TOO_OLD_RESPONSES] += 1
     return arrival
 
 
@@ -280,7 +324,7 @@ def known_neighbours(pos, bad, key, tick, p, table, known, arrival, counters) ->
 
     pos: float[n, 2]; bad: link states after advance_links; table: delay_table(); known: bool[n, n] output;
     arrival: float[n, n] output, seconds after tick start at which j's response reached i
-    (on time or late; inf if none did); counters: int64[6] incremented (see COUNTER_NAMES).
+    (on time or late; inf if none did); counters: int64[len(COUNTER_NAMES)] incremented.
     """
     n = pos.shape[0]
     for i in range(n):
