@@ -190,6 +190,31 @@ def summaries(all_cells: list[Cell]) -> dict[str, Summary]:
     return out
 
 
+def closer(all_cells: list[Cell], a: str, b: str) -> tuple[float, float, int]:
+    """|real - a| - |real - b| per trial, pooled over the discriminating cells that have both
+    models: mean, 95 % CI half-width and trials (> 0: b is closer to the real runs)."""
+    mine = [c for c in all_cells if c.discriminating and a in c.model and b in c.model]
+    if not mine:
+        return math.nan, math.nan, 0
+    gap = np.concatenate([np.abs(c.real - c.model[a]) - np.abs(c.real - c.model[b]) for c in mine])
+    return (*mean_ci95(gap), int(gap.size))
+
+
+def loss_gaps(study, all_cells: list[Cell], kind: str) -> list[tuple[int, float, float]]:
+    """Per counted prediction run of a discriminating cell: (n, its missing commands minus its
+    calibration's, in pp, its mean real - model error in pp): whether the model misses because
+    the network changed between the calibration and the prediction run."""
+    predicted = predictions(study.out, wall_runs(study))
+    out = []
+    for c in all_cells:
+        if not c.discriminating or c.calibration is None or kind not in c.model:
+            continue
+        for r in c.counted:
+            error = float(np.mean(np.asarray(r["observation_real"]) - np.asarray(predicted[r["name"]][kind])))
+            out.append((c.robots, 100 * (r["missing_commands"] - c.calibration["missing_commands"]), error))
+    return out
+
+
 @dataclass(frozen=True)
 class Break:
     """Where one repeat of one (n, layout) first breaks the protocol."""

@@ -80,16 +80,40 @@ def _model_sentence(kind: str, s: A.Summary) -> str:
 
 
 def _better(cells: list[A.Cell], summaries: dict[str, A.Summary]) -> str:
-    """Which model predicts better over the discriminating cells (smaller mean |error|)."""
+    """Which model predicts better over the discriminating cells: the paired gap between their
+    errors' sizes, per trial, and whether it is significant."""
     if len(summaries) < 2:
         return ("The correlated model is not in this engine (NetworkModel.delay_groups): only the independent "
                 "one is tested.")
-    judged = [c for c in cells if c.discriminating and all(k in c.model for k in MODELS)]
-    closer = sum(abs(c.error(CORRELATED).mean) < abs(c.error(INDEPENDENT).mean) for c in judged)
-    ind, cor = summaries[INDEPENDENT].mean_abs_error, summaries[CORRELATED].mean_abs_error
-    best = CORRELATED if cor < ind else INDEPENDENT
-    return (f"The {best} model predicts better: mean error size {min(ind, cor):.1f} against "
-            f"{max(ind, cor):.1f} pp; the correlated one is closer in {closer} of {len(judged)} cells.")
+    mean, half, trials = A.closer(cells, INDEPENDENT, CORRELATED)
+    sizes = (f"mean error size {summaries[CORRELATED].mean_abs_error:.1f} (correlated) against "
+             f"{summaries[INDEPENDENT].mean_abs_error:.1f} pp (independent)")
+    gap = f"|real - independent| - |real - correlated| per trial is {_d(mean, half)} over {trials} trials"
+    if math.isnan(half) or abs(mean) <= half:
+        return f"Neither model predicts significantly better: {sizes}; {gap}."
+    best = CORRELATED if mean > 0 else INDEPENDENT
+    return f"The {best} model predicts better: {gap}; {sizes}."
+
+
+def _gaps_sentence(study, cells: list[A.Cell]) -> str | None:
+    """How far the independent model's error follows the change of command loss between a
+    prediction run and its calibration (Pearson r, overall and per n)."""
+    gaps = A.loss_gaps(study, cells, INDEPENDENT)
+
+    def r_of(points) -> str | None:
+        x, y = np.array([p[1] for p in points]), np.array([p[2] for p in points])
+        if len(points) < 3 or x.std() == 0 or y.std() == 0:
+            return None
+        return f"r = {np.corrcoef(x, y)[0, 1]:+.2f} over {len(points)} runs"
+
+    overall = r_of(gaps)
+    if overall is None:
+        return None
+    per_n = [f"n = m = {n}: {text}" for n in sorted({g[0] for g in gaps})
+             if (text := r_of([g for g in gaps if g[0] == n])) is not None]
+    return ("- **Error and command loss.** Per counted prediction run, the independent model's error (real - model) "
+            "against its missing commands minus its calibration's (the network changing between the two "
+            f"runs, with the load): {overall}" + (f" ({'; '.join(per_n)})" if per_n else "") + ".")
 
 
 def _trials_sentence(cells: list[A.Cell]) -> str | None:
@@ -136,6 +160,9 @@ def wall_findings(study) -> list[str]:
         lines.append(f"- In {len(quiet)} cells real - perfect network is not significant ("
                      + ", ".join(f"n{c.robots} {c.layout} x{c.scale}" for c in quiet)
                      + "): there the test cannot tell a model from the perfect network, and they are not counted.")
+    gaps = _gaps_sentence(study, cells)
+    if gaps:
+        lines.append(gaps)
     trials = _trials_sentence(cells)
     if trials:
         lines.append(trials)

@@ -194,3 +194,21 @@ def test_study_md_carries_the_section_once_with_its_findings_and_headline(tmp_pa
     assert text.count("## The real network beside the model") == 1
     assert text.count("**Out-of-sample prediction.**") == 1 and text.count("- **Real network.** The wall clock") == 1
     assert "| n4-per-robot-x50-r1 | prediction | 2010 |" in text and "none s" not in text
+
+
+def test_the_closer_model_is_found_per_trial_and_only_claimed_when_significant():
+    rng = np.random.default_rng(3)
+    real = rng.normal(40.0, 8.0, 30)
+    cell = A.Cell(6, "one-process", 100, calibration=None, counted=[{}], left_out=[], real=real,
+                  virtual=real + 20.0, model={"independent": real + 6.0 + rng.normal(0, 1, 30),
+                                              "correlated": real + rng.normal(0, 1, 30)})
+    mean, half, trials = A.closer([cell], "independent", "correlated")
+    assert trials == 30 and mean - half > 4.0  # the correlated model is about 6 pp closer
+    tie = A.Cell(6, "one-process", 100, calibration=None, counted=[{}], left_out=[], real=real,
+                 virtual=real + 20.0, model={"independent": real + rng.normal(0, 1, 30),
+                                             "correlated": real + rng.normal(0, 1, 30)})
+    mean, half, _ = A.closer([tie], "independent", "correlated")
+    assert abs(mean) <= half
+    not_judged = A.Cell(6, "one-process", 100, calibration=None, counted=[{}], left_out=[], real=real,
+                        virtual=real, model=dict(tie.model))  # real = perfect network: nothing to explain
+    assert A.closer([not_judged], "independent", "correlated")[2] == 0
