@@ -2,7 +2,7 @@
 
     python launch.py study                 the simulated study (experiments/study/*.toml), 100 trials
     python launch.py study --quick         smoke run: 5 trials, into results/quick-study/
-    python launch.py study --wall          the real-network section (wall clock over Zenoh, ~15 min)
+    python launch.py study --wall          the real-network section (wall clock over Zenoh, ~12 min)
     python launch.py study --scheduler tcp://HOST:8786    the sweeps on a Dask cluster (docs/cluster.md)
 
 Exit status: 0 done, 1 the cluster failed, 2 bad input (the cluster is checked first), 130
@@ -61,7 +61,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true",
                    help=f"smoke run: {QUICK_TRIALS} trials, everything under results/quick-study/ (unless given)")
     p.add_argument("--wall", action="store_true",
-                   help="run the real-network section (about 15 minutes; not part of CI), then rewrite STUDY.md")
+                   help="run the real-network section (about 12 minutes; not part of CI), then rewrite STUDY.md")
     # Testing and development: a smaller wall-clock plan, ROBOTS:SCALES[:REPEATS] (e.g. 6:50,100:2).
     p.add_argument("--wall-plan", type=_wall_plan, help=argparse.SUPPRESS)
     p.add_argument("--no-crosscheck", action="store_true",
