@@ -37,7 +37,7 @@ def test_the_readme_counts_the_study_cross_checks_and_wall_runs_it_has():
     assert checks[1] == WORDS[len(crosscheck.POINTS)]
     runs = re.search(r"launch.py study --wall +# the real network: (\d+) wall-clock runs", README)
     assert runs, "README: the count of the real-network runs"
-    assert int(runs[1]) == len(wall.ROBOTS) * len(wall.LAYOUTS) * len(wall.SCALES)
+    assert int(runs[1]) == len(wall.plan())
 
 
 def test_times_in_the_readme_say_when_and_at_what_load_they_were_measured():
