@@ -86,6 +86,7 @@ FLAG_OF_FIELD = {
     "do1": "--do1", "do2": "--do2", "do3": "--do3",
     "predictive_tracking_range": "--predictive-tracking-range", "dr1": "--dr1", "dr2": "--dr2",
     "acmommt_weights": "--acmommt-weights", "acmommt_observed_weight": "--acmommt-observed-weight",
+    "predictive_tracking": "--predictive-tracking",
 }
 ACMOMMT_FIELDS = ("do1", "do2", "do3", "predictive_tracking_range", "dr1", "dr2",
                   "acmommt_weights", "acmommt_observed_weight")
@@ -144,6 +145,10 @@ def mission_parser(prog: str = "launch.py", broker: bool = False) -> OneLinePars
     add("--dr2", type=float, help="A-CMOMMT: robot-robot repulsion 0 from dr2 m (default 2 sr)")
     add("--acmommt-weights", choices=ACMOMMT_WEIGHTS,
         help="A-CMOMMT: weights of targets neighbours observe (default share)")
+    add("--predictive-tracking", choices=["on", "off"],
+        help="A-CMOMMT: targets known neighbours report observing that the robot does not sense "
+             "attract it, at their reporters' mean position (default off; with it the predictive "
+             "tracking range defaults to 2 sr)")
     add("--acmommt-observed-weight", type=float,
         help="A-CMOMMT, --acmommt-weights any: weight of a target a neighbour observes (default 0.5)")
     add("--loss", type=float, help="independent loss probability per request/response (default 0)")
@@ -260,6 +265,8 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
         value = getattr(args, field)
         if value is not None:
             data[field] = value
+    if args.predictive_tracking is not None:
+        data["predictive_tracking"] = args.predictive_tracking == "on"
     # A flag's arena (--density or --arena-size) replaces the file's, whichever way it was given.
     if args.density is not None:
         data.pop("arena_size", None)

@@ -118,15 +118,26 @@ class RobotAgent:
         # Only the neighbours' rows, in ascending id order: control_force reads no other row, so
         # its sums run over the same rows in the same order as with all n (the ideal engine's).
         rows = np.flatnonzero(self._mask)
-        # The neighbour rows' observed targets, in the columns of our target rows (ids ascending).
+        columns = np.sort(np.asarray(sensing.target_ids, dtype=np.int64))
+        tgt_mask = np.ones(tgt.shape[0], dtype=np.bool_)
+        if self.params.predictive_tracking:
+            # The targets our neighbours report that we do not sense, ids ascending, as unmasked
+            # rows after ours (the ideal engine's columns are every target in id order: the same
+            # sensed ones, then the same unsensed ones, in the same order).
+            reported = [self._reported.get(j, ()) for j in rows.tolist()]
+            unseen = np.setdiff1d(np.unique(np.concatenate([np.asarray(r, dtype=np.int64) for r in reported]
+                                                            or [np.zeros(0, dtype=np.int64)])), columns)
+            columns = np.concatenate([columns, unseen])
+            tgt = np.concatenate([tgt, np.zeros((unseen.shape[0], 2))])
+            tgt_mask = np.concatenate([tgt_mask, np.zeros(unseen.shape[0], dtype=np.bool_)])
+        # The neighbour rows' observed targets, in the columns of our target rows.
         observed = np.zeros((rows.shape[0], tgt.shape[0]), dtype=np.bool_)
         if observed.size:
-            columns = np.sort(np.asarray(sensing.target_ids, dtype=np.int64))
             for r, j in enumerate(rows.tolist()):
                 observed[r] = np.isin(columns, self._reported.get(j, ()))
         fx, fy = control_force(np.array([sensing.x, sensing.y]), np.array([sensing.vx, sensing.vy]),
                                self._est[rows], np.ones(rows.shape[0], dtype=np.bool_), observed, tgt,
-                               np.ones(tgt.shape[0], dtype=np.bool_), self._heading, self.params)
+                               tgt_mask, self._heading, self.params)
         return wire.Command(robot=self.robot, fx=float(fx), fy=float(fy))
 
 

@@ -64,8 +64,8 @@ response, the velocity and the tick it was sent (late responses arrive in later 
 4: Response.targets (the ids of the targets its sender observes), delivered with each response
 (HeardResponses.targets, as of the tick it was sent); the scenario's A-CMOMMT fields.
 5: the scenario's new fields (network.delay_model, network.delay_groups, forget_unanswered,
-predictive_tracking; a version-4 agent's decoder refuses a Welcome carrying fields it does not
-know, so the version says it); the messages are unchanged."""
+predictive_tracking; a version-4 agent's decoder refuses a Welcome carrying fields it does not know, so the version
+says it); the messages are unchanged."""
 
 KEY_ROOT = "ldrt"
 NAME_PATTERN = "^[A-Za-z0-9_-]{1,64}$"  # run and node ids: safe as one key-expression chunk

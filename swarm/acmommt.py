@@ -68,6 +68,42 @@ def target_weight(observers: int, mode: int, observed_weight: float) -> float:
     return observed_weight  # ANY
 
 
+@njit(cache=True, inline="always")
+def _predicted_targets(own_pos, nbr_pos, nbr_mask, nbr_observed, tgt_mask, p):
+    """Predictive tracking: every target column the robot does not sense (not tgt_mask) that c
+    >= 1 known neighbours report observing attracts it with target_weight(c) x
+    target_magnitude(d) towards the mean of those neighbours' positions (the response carries
+    no target position; each reporter is within sr of it), d its distance. Columns in order,
+    neighbours in row order. Returns (targets used, their summed vector x, y)."""
+    used = 0
+    vx = 0.0
+    vy = 0.0
+    for l in range(tgt_mask.shape[0]):
+        if tgt_mask[l]:
+            continue
+        observers = 0
+        sx = 0.0
+        sy = 0.0
+        for j in range(nbr_pos.shape[0]):
+            if nbr_mask[j] and nbr_observed[j, l]:
+                observers += 1
+                sx += nbr_pos[j, 0]
+                sy += nbr_pos[j, 1]
+        if observers == 0:
+            continue
+        used += 1
+        dx = sx / observers - own_pos[0]
+        dy = sy / observers - own_pos[1]
+        d = math.sqrt(dx * dx + dy * dy)
+        if d == 0.0:
+            continue
+        f = (target_weight(observers, p.acmommt_weights, p.acmommt_observed_weight)
+             * target_magnitude(d, p.do1, p.do2, p.do3, p.predictive_tracking_range) / d)
+        vx += f * dx
+        vy += f * dy
+    return used, vx, vy
+
+
 @njit(cache=True)
 def acmommt_force(own_pos, own_vel, nbr_pos, nbr_mask, nbr_observed, tgt_pos, tgt_mask,
                   search_heading, p):
@@ -95,7 +131,12 @@ def acmommt_force(own_pos, own_vel, nbr_pos, nbr_mask, nbr_observed, tgt_pos, tg
              * target_magnitude(d, p.do1, p.do2, p.do3, p.predictive_tracking_range) / d)
         vec_x += f * dx
         vec_y += f * dy
-    if n_targets == 0:  # nothing in view: the search heading, as a unit attraction
+    n_predicted = 0
+    if p.predictive_tracking:
+        n_predicted, px, py = _predicted_targets(own_pos, nbr_pos, nbr_mask, nbr_observed, tgt_mask, p)
+        vec_x += px
+        vec_y += py
+    if n_targets == 0 and n_predicted == 0:  # nothing in view: the search heading, as a unit attraction
         vec_x = math.cos(search_heading)
         vec_y = math.sin(search_heading)
     for j in range(nbr_pos.shape[0]):

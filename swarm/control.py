@@ -73,6 +73,7 @@ class ControlParams(NamedTuple):
     dr2: float
     acmommt_weights: int
     acmommt_observed_weight: float
+    predictive_tracking: bool  # A-CMOMMT only (never for "local", which uses no reports)
     search_wall: int = STAY  # wall rule of the search heading (STAY or REFLECT)
     arena_size: float = 100.0  # side of the square arena (for the wall rule)
 
@@ -99,6 +100,7 @@ def control_params(scenario) -> ControlParams:
         # "local" is A-CMOMMT without its weights (Parker's baseline)
         acmommt_weights=NONE if scenario.strategy == "local" else WEIGHT_CODES[scenario.acmommt_weights],
         acmommt_observed_weight=float(scenario.acmommt_observed_weight),
+        predictive_tracking=bool(scenario.predictive_tracking) and scenario.strategy == "acmommt",
     )
 
 

@@ -124,6 +124,9 @@ class Scenario(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     dr2: float | None = None  # ... falling to 0 at dr2
     acmommt_weights: str = "share"  # one of ACMOMMT_WEIGHTS
     acmommt_observed_weight: float = 0.5  # "any": weight of a target a neighbour observes
+    # A-CMOMMT: a target a known neighbour reports observing that this robot does not sense
+    # attracts it, placed at its reporters' mean position (docs/decisions.md A5).
+    predictive_tracking: bool = False
     seed: int = 0
     trials: int = 1
     network: NetworkModel = NetworkModel()
@@ -160,7 +163,8 @@ class Scenario(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
         """(do1, do2, do3, predictive_tracking_range, dr1, dr2) in metres, each one given or its
         default scaled to the sensing radius (docs/decisions.md, A-CMOMMT)."""
         sr = self.sensing_radius
-        defaults = (0.2 * sr, 0.4 * sr, sr, sr, sr, 2.0 * sr)
+        # with predictive tracking its range reaches beyond sr (to cr's default), else sr
+        defaults = (0.2 * sr, 0.4 * sr, sr, 2.0 * sr if self.predictive_tracking else sr, sr, 2.0 * sr)
         given = (self.do1, self.do2, self.do3, self.predictive_tracking_range, self.dr1, self.dr2)
         return tuple(float(d if g is None else g) for g, d in zip(given, defaults, strict=True))
 
@@ -246,6 +250,8 @@ def validate(s: Scenario) -> Scenario:
     _check(isinstance(s.memory, int) and not isinstance(s.memory, bool) and 0 <= s.memory <= MAX_MEMORY,
            f"memory must be an integer number of ticks in [0, {MAX_MEMORY}], got {s.memory!r}")
     _check(isinstance(s.extrapolate, bool), f"extrapolate must be true or false, got {s.extrapolate!r}")
+    _check(isinstance(s.predictive_tracking, bool),
+           f"predictive_tracking must be true or false, got {s.predictive_tracking!r}")
     _check(isinstance(s.forget_unanswered, bool),
            f"forget_unanswered must be true or false, got {s.forget_unanswered!r}")
     net = s.network

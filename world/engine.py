@@ -357,7 +357,10 @@ def local_step_applies(s: Scenario, estimates: bool = False, cells: bool | None 
     """Whether run_ideal(s, estimates=..., cells=...) takes world.local_step's step: memory 0 on
     the disc radio, no ``estimates``, and ``cells`` True, or None with at least LOCAL_MIN_N robots."""
     direct = memory_params(s).horizon == 0 and network_params(s).radio == DISC
-    return direct and not estimates and (cells if cells is not None else s.robots >= LOCAL_MIN_N)
+    # The local step's rows hold only a robot's own sensed targets; predictive tracking reads
+    # the neighbours' others (all-pairs tables only).
+    lists = not control_params(s).predictive_tracking
+    return direct and lists and not estimates and (cells if cells is not None else s.robots >= LOCAL_MIN_N)
 
 
 def run_worlds(s: Scenario, worlds: list[World], record: bool = False, estimates: bool = False,

@@ -36,3 +36,9 @@ def test_delay_groups_flag(capsys):
     assert refused.value.code == 2
     assert capsys.readouterr().err.strip() == ("launch.py: error: --delay-groups must be an integer in "
                                                "[0, robots = 4] (0: a delay_table draw per message), got 5")
+
+
+def test_predictive_tracking_flag():
+    assert scenario("--strategy", "acmommt", "--predictive-tracking", "on").predictive_tracking is True
+    assert scenario("--predictive-tracking", "off").predictive_tracking is False
+    assert scenario().predictive_tracking is False

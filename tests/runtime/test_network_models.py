@@ -75,3 +75,15 @@ async def test_correlated_delays_equal_the_ideal_engine(groups, per_node):
     independent = run_ideal(s.replace(network=NetworkModel(loss=0.1, delay_table=(0.05, 0.2, 0.9))))
     assert independent.messages["responses_late"].sum() != sum(int(r.counters[STAT["responses_late"]])
                                                               for r in broker.trials)
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("memory, network", [(0, NetworkModel()), (2, NetworkModel(loss=0.2, latency=0.2, jitter=0.5))],
+                         ids=["perfect", "memory2-loss-latency"])
+async def test_predictive_tracking_equals_the_ideal_engine(memory, network):
+    s = Scenario(robots=8, targets=6, strategy="acmommt", seed=15, duration=120.0, trials=2, memory=memory,
+                 predictive_tracking=True, network=network)
+    broker = await run_in_process(s, robots_per_node=3)
+    assert_same_as_ideal(s, broker)
+    off = run_ideal(s.replace(predictive_tracking=False), record=True)
+    assert not np.array_equal(off.robot_positions[0], broker.trials[0].robot_positions)  # it mattered

@@ -3,10 +3,11 @@ bands, the weights with zero, one and two neighbours observing a target, and who
 
 import math
 
+import numpy as np
 import pytest
 
 from swarm.acmommt import ANY, NONE, SHARE, robot_magnitude, target_magnitude, target_weight
-from swarm.control import control_force_py, control_params
+from swarm.control import control_force, control_force_py, control_params
 from world.config import ConfigError, Scenario
 
 DO1, DO2, DO3, PTR, DR1, DR2 = 3.0, 6.0, 15.0, 20.0, 15.0, 30.0
@@ -139,3 +140,40 @@ def test_bad_acmommt_parameters_are_rejected_in_one_line(changes, message):
     with pytest.raises(ConfigError, match=message) as err:
         Scenario().replace(**changes)
     assert "\n" not in str(err.value)
+
+
+def _predicting(nbr, observed, predictive=True, heading=math.pi / 2):
+    """No target in view; one unsensed target column (row masked out) the neighbours may report."""
+    nbr = np.asarray(nbr, dtype=np.float64)
+    return control_force(np.zeros(2), np.zeros(2), nbr, np.ones(len(nbr), dtype=np.bool_),
+                         np.asarray(observed, dtype=np.bool_).reshape(len(nbr), 1), np.array([[99.0, 99.0]]),
+                         np.zeros(1, dtype=np.bool_), heading, params(predictive_tracking=True)
+                         if predictive else params())
+
+
+def test_predictive_tracking_pulls_towards_the_reporters_of_a_target_not_in_view():
+    # The neighbour at 18 m reports the target: attraction w 1/2 x (PTR - 18) / (PTR - DO3) = 0.2
+    # towards it, its repulsion (18 - DR1) / (DR2 - DR1) - 1 = -0.8: vec (-0.6, 0), no search.
+    fx, fy = _predicting([[18.0, 0.0]], [True])
+    assert (fx, fy) == pytest.approx((V_MAX * -0.6, 0.0))
+    # two reporters, at (18, 0) and (18, 4): towards their mean (18, 2) with weight 1/3
+    d = math.hypot(18.0, 2.0)
+    pull = (1 / 3) * (PTR - d) / (PTR - DO3) / d
+    rep_x = (18.0 - DR1) / (DR2 - DR1) - 1.0
+    rep2 = (math.hypot(18.0, 4.0) - DR1) / (DR2 - DR1) - 1.0
+    vx = pull * 18.0 + rep_x + rep2 * 18.0 / math.hypot(18.0, 4.0)
+    vy = pull * 2.0 + rep2 * 4.0 / math.hypot(18.0, 4.0)
+    fx, fy = _predicting([[18.0, 0.0], [18.0, 4.0]], [True, True])
+    scale = min(1.0, 1.0 / math.hypot(vx, vy))  # the desired velocity is capped at v_max
+    assert (fx, fy) == pytest.approx((V_MAX * vx * scale, V_MAX * vy * scale))
+
+
+def test_without_predictive_tracking_or_a_report_the_robot_searches():
+    searching = _predicting([[18.0, 0.0]], [True], predictive=False)
+    assert searching == _predicting([[18.0, 0.0]], [False])  # nobody reports it: search as before
+    assert searching[1] > 0.0  # the heading (+y) is followed
+    assert params(predictive_tracking=True, strategy="local").predictive_tracking is False
+
+
+def test_predictive_tracking_range_defaults_beyond_sr_with_it():
+    assert Scenario(sensing_radius=10.0, predictive_tracking=True).acmommt_ranges()[3] == 20.0
