@@ -13,13 +13,16 @@ robot in range (ESTIMATE_NAMES).
 
 For large swarms (world.local_step) who hears whom and who senses what come as lists from
 cell lists instead of n x n and n x m tables, with the same numbers bit for bit. This module
-owns only the loop and the initial state; every equation lives in the modules above, which
-the networked broker and agents call too.
+owns only the loop, the initial state and the tick's three phases over an explicit state
+(TickState: sense_tick, a force per robot, move_tick), which the learning environment
+(learn.batch) steps too; every equation lives in the modules above, which the networked broker
+and agents call too.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit, prange
@@ -211,6 +214,146 @@ def _tally(robot_pos, i, t, known, direct, mask, mem_sent, sensed, cp, sums) -> 
         sums[7] += 1
 
 
+class TickState(NamedTuple):
+    """One world's state between ticks, as arrays (updated in place by the tick's phases).
+
+    The robots and targets (what the paper's model is), the link states, what each robot
+    remembers of the others (mem_sent, the history rings, the late queue) and the scratch the
+    phases share. Built by :func:`tick_state`; the ideal engine's loop (simulate_trial) and
+    the learning environment (learn.env) step the same state with the same three phases:
+    :func:`sense_tick`, a force per robot (:func:`scripted_force` or a policy's), :func:`move_tick`.
+    """
+
+    robot_pos: np.ndarray  # float[n, 2]
+    robot_vel: np.ndarray  # float[n, 2]
+    robot_heading: np.ndarray  # float[n]
+    robot_turn: np.ndarray  # float[n]
+    target_pos: np.ndarray  # float[m, 2]
+    target_vel: np.ndarray  # float[m, 2]
+    search_table: np.ndarray  # float[n, legs]
+    known: np.ndarray  # bool[n, n]: this tick's responses heard in time (all-pairs step)
+    arrival: np.ndarray  # float[n, n]
+    bad: np.ndarray  # bool[n, n]: Gilbert-Elliott link states
+    sensed: np.ndarray  # bool[n, m]: this tick's sensed targets (all-pairs step)
+    force: np.ndarray  # float[n, 2]: this tick's commanded forces
+    search_heading: np.ndarray  # float[n]: this leg's headings, after the wall rule
+    leg: np.ndarray  # int64[1]: the leg search_heading belongs to
+    mem_sent: np.ndarray  # int64[n, n]: tick of i's freshest report of j
+    hist_pos: np.ndarray  # float[K + 1, n, 2]
+    hist_vel: np.ndarray  # float[K + 1, n, 2]
+    hist_sensed: np.ndarray  # bool[K + 1, n, m] (A-CMOMMT with memory) or empty
+    est_observed: np.ndarray  # bool[n, m]
+    q_sent: np.ndarray  # the late queue (world.inflight)
+    q_delay: np.ndarray
+    unused_delay: np.ndarray
+    est: np.ndarray  # float[n, 2]: one robot's neighbour estimates (scratch)
+    mask: np.ndarray  # bool[n]: ... and which are neighbours
+    nbr: np.ndarray  # the local step's scratch rows
+    tgt: np.ndarray
+    valid: np.ndarray
+    no_list: np.ndarray  # int64[0]: the local lists' stand-in on the all-pairs step
+
+
+@njit(cache=True)
+def tick_state(robot_pos, robot_vel, robot_heading, robot_turn, target_pos, target_vel, search_table,
+               cp, npar, mp, local):
+    """The TickState of a world at its initial state (the arrays given are used in place)."""
+    n = robot_pos.shape[0]
+    m = target_pos.shape[0]
+    horizon = mp.horizon
+    nn, mm = (0, 0) if local else (n, m)  # the all-pairs tables, empty on the local step
+    nb = n if npar.bursty or not local else 0  # link states: the bursty model's own table
+    hist_pos, hist_vel = empty_history(n, horizon)
+    # A-CMOMMT reads what each report said it observed: the sensed rows of the tick it was sent.
+    observes = cp.strategy == ACMOMMT and not _direct(mp, npar)
+    q_sent, q_delay = empty_queue(n if horizon > 0 else 0, horizon)
+    return TickState(
+        robot_pos, robot_vel, robot_heading, robot_turn, target_pos, target_vel, search_table,
+        np.zeros((nn, nn), dtype=np.bool_), np.zeros((nn, nn)), np.zeros((nb, nb), dtype=np.bool_),
+        np.zeros((nn, mm), dtype=np.bool_), np.zeros((n, 2)), np.empty(n), np.full(1, -1, dtype=np.int64),
+        np.full((nn, nn), NEVER, dtype=np.int64), hist_pos, hist_vel,
+        np.zeros((horizon + 1 if observes else 0, n, m), dtype=np.bool_), np.zeros((nn, mm), dtype=np.bool_),
+        q_sent, q_delay, np.zeros((nn, nn)), np.zeros((n, 2)), np.zeros(n, dtype=np.bool_),
+        np.zeros((n if local else 0, 2)), np.zeros((m if local else 0, 2)),
+        np.ones(max(n, m) if local else 0, dtype=np.bool_), np.zeros(0, dtype=np.int64))
+
+
+@njit(cache=True, inline="always")
+def _direct(mp, npar) -> bool:
+    # Memory 0 on the disc radio: a robot uses exactly this tick's responses, at the positions
+    # they carry (swarm.memory.estimate on them gives known[i] and robot_pos; the networked
+    # agent runs estimate itself and equals this bit for bit), so skip the bookkeeping.
+    return mp.horizon == 0 and npar.radio == DISC
+
+
+@njit(cache=True, inline="always")
+def sense_tick(st, t, key, leg_steps, cp, npar, table, mp, counters, local, observed):
+    """Phase 1 of tick t: the links advance, this tick's responses (and late ones) reach the
+    robots' memories, the robots sense the targets, the search headings follow the leg and
+    the wall rule. Returns the local step's lists (heard_offsets, heard, sensed_offsets,
+    sensed; stand-ins on the all-pairs step) and A-CMOMMT's observed scratch (regrown if needed)."""
+    direct = _direct(mp, npar)
+    horizon = mp.horizon
+    observes = st.hist_sensed.shape[0] > 0
+    advance_links(st.bad, key, t, npar)
+    if not direct:
+        record_state(st.hist_pos, st.hist_vel, t, st.robot_pos, st.robot_vel)
+    if horizon > 0:
+        release_due(st.q_sent, st.q_delay, t, st.mem_sent, st.unused_delay)
+    heard_at = heard = sensed_at = sensed_list = st.no_list
+    if local:
+        heard_at, heard, sensed_at, sensed_list = local_lists(st.robot_pos, st.target_pos, st.bad, key, t, npar,
+                                                              table, counters, cp.sensing_radius)
+        most_heard, most_sensed = observed_rows_needed(heard_at, sensed_at, cp)
+        if most_heard > observed.shape[0] or most_sensed > observed.shape[1]:
+            observed = np.zeros((2 * most_heard, 2 * most_sensed), dtype=np.bool_)
+    else:
+        known_neighbours(st.robot_pos, st.bad, key, t, npar, table, st.known, st.arrival, counters)
+        sensed_targets(st.robot_pos, st.target_pos, cp.sensing_radius, st.sensed)
+    if not direct:
+        _hear(st.known, st.arrival, t, st.mem_sent, st.q_sent, st.q_delay, horizon, npar)
+    if observes:
+        st.hist_sensed[t % st.hist_sensed.shape[0]] = st.sensed
+    leg = t // leg_steps
+    if leg != st.leg[0]:
+        st.leg[0] = leg
+        st.search_heading[:] = st.search_table[:, leg]
+    for i in range(st.robot_pos.shape[0]):  # each from its own position, before anyone moves
+        st.search_heading[i] = search_heading_at_wall(st.search_heading[i], st.robot_pos[i, 0],
+                                                      st.robot_pos[i, 1], cp)
+    return heard_at, heard, sensed_at, sensed_list, observed
+
+
+@njit(cache=True, inline="always")
+def scripted_force(st, i, t, cp, npar, mp, local, heard_at, heard, sensed_at, sensed_list, observed):
+    """Phase 2 for robot i: the strategy's force (swarm.control) from what sense_tick left it
+    (on the all-pairs step with memory, st.est and st.mask hold its neighbours afterwards)."""
+    if local:  # the same call on the gathered rows
+        return local_force(i, st.robot_pos, st.robot_vel, st.target_pos, heard_at, heard, sensed_at, sensed_list,
+                           st.search_heading[i], cp, st.nbr, st.tgt, observed, st.valid)
+    if _direct(mp, npar):  # what estimate() gives here: this tick's responses, all within cr
+        # Neighbour rows are robot rows: their observed targets are their sensed rows.
+        return control_force(st.robot_pos[i], st.robot_vel[i], st.robot_pos, st.known[i], st.sensed,
+                             st.target_pos, st.sensed[i], st.search_heading[i], cp)
+    _neighbours(st.robot_pos, i, t, st.mem_sent, st.hist_pos, st.hist_vel, mp, st.est, st.mask)
+    if st.hist_sensed.shape[0] > 0:  # what each remembered report said it observed, of its own tick
+        _observed_rows(i, st.mem_sent, st.hist_sensed, st.mask, st.est_observed)
+    return control_force(st.robot_pos[i], st.robot_vel[i], st.est, st.mask, st.est_observed,
+                         st.target_pos, st.sensed[i], st.search_heading[i], cp)
+
+
+@njit(cache=True, inline="always")
+def move_tick(st, t, key, npar, dp) -> None:
+    """Phase 3 of tick t: each command st.force[i] that misses its tick is zero, then all robots
+    move at once (eqs. 10-14, the force capped at F_max there) and the targets move."""
+    for i in range(st.robot_pos.shape[0]):
+        if command_lost(key, t, i, npar):
+            st.force[i, 0] = 0.0
+            st.force[i, 1] = 0.0
+    apply_dynamics(st.robot_pos, st.robot_vel, st.robot_heading, st.robot_turn, st.force, dp)
+    move_targets(st.target_pos, st.target_vel, dp.dt, dp.arena_size)
+
+
 @njit(cache=True)
 def simulate_trial(robot_pos, robot_vel, robot_heading, robot_turn, target_pos, target_vel,
                    search_table, key, steps, leg_steps, cp, dp, npar, table, mp,
@@ -220,90 +363,29 @@ def simulate_trial(robot_pos, robot_vel, robot_heading, robot_turn, target_pos, 
     with ``estimates``, the sums behind ESTIMATE_NAMES; without ``coverage``, coverage NaN).
     With ``local`` (where local_step_applies) the step is world.local_step's."""
     n = robot_pos.shape[0]
-    m = target_pos.shape[0]
     size = dp.arena_size
-    horizon = mp.horizon
-    # Memory 0 on the disc radio: a robot uses exactly this tick's responses, at the positions
-    # they carry (swarm.memory.estimate on them gives known[i] and robot_pos; the networked
-    # agent runs estimate itself and equals this bit for bit), so skip the bookkeeping.
-    direct = horizon == 0 and npar.radio == DISC
+    direct = _direct(mp, npar)
     # ... and for a large swarm, lists of who hears whom and who senses what instead of tables
     local = local and direct and not estimates  # local_step_applies decided it, from the same values
-    nn, mm = (0, 0) if local else (n, m)  # the all-pairs tables, empty on the local step
-    known = np.zeros((nn, nn), dtype=np.bool_)
-    arrival = np.zeros((nn, nn))
-    nb = n if npar.bursty or not local else 0  # link states: the bursty model's own table
-    bad = np.zeros((nb, nb), dtype=np.bool_)
-    sensed = np.zeros((nn, mm), dtype=np.bool_)
-    nbr = np.zeros((n if local else 0, 2))  # the local step's scratch rows
-    tgt = np.zeros((m if local else 0, 2))
-    valid = np.ones(max(n, m) if local else 0, dtype=np.bool_)
+    st = tick_state(robot_pos, robot_vel, robot_heading, robot_turn, target_pos, target_vel, search_table,
+                    cp, npar, mp, local)
     observed = np.zeros((0, 0), dtype=np.bool_)
-    heard_at = heard = sensed_at = sensed_list = np.zeros(0, dtype=np.int64)
-    force = np.zeros((n, 2))
     last_pos = robot_pos.copy()
     coverage_work = np.empty((work_rows(n), 6))  # scratch, allocated once per trial
-    search_heading = np.empty(n)  # this leg's search headings, after the wall rule
-    current_leg = -1
-    mem_sent = np.full((nn, nn), NEVER, dtype=np.int64)
-    hist_pos, hist_vel = empty_history(n, horizon)
-    # A-CMOMMT reads what each report said it observed: the sensed rows of the tick it was sent.
-    observes = cp.strategy == ACMOMMT and not direct
-    hist_sensed = np.zeros((horizon + 1 if observes else 0, n, m), dtype=np.bool_)
-    est_observed = np.zeros((nn, mm), dtype=np.bool_)
-    q_sent, q_delay = empty_queue(n if horizon > 0 else 0, horizon)
-    unused_delay = np.zeros((nn, nn))
-    est = np.zeros((n, 2))
-    mask = np.zeros(n, dtype=np.bool_)
     if record:
         robot_track[0] = robot_pos
         target_track[0] = target_pos
     for t in range(steps):
-        advance_links(bad, key, t, npar)
-        if not direct:
-            record_state(hist_pos, hist_vel, t, robot_pos, robot_vel)
-        if horizon > 0:
-            release_due(q_sent, q_delay, t, mem_sent, unused_delay)
-        if local:
-            heard_at, heard, sensed_at, sensed_list = local_lists(robot_pos, target_pos, bad, key, t, npar, table,
-                                                                  counters, cp.sensing_radius)
-            most_heard, most_sensed = observed_rows_needed(heard_at, sensed_at, cp)
-            if most_heard > observed.shape[0] or most_sensed > observed.shape[1]:
-                observed = np.zeros((2 * most_heard, 2 * most_sensed), dtype=np.bool_)
-        else:
-            known_neighbours(robot_pos, bad, key, t, npar, table, known, arrival, counters)
-            sensed_targets(robot_pos, target_pos, cp.sensing_radius, sensed)
-        if not direct:
-            _hear(known, arrival, t, mem_sent, q_sent, q_delay, horizon, npar)
-        if observes:
-            hist_sensed[t % hist_sensed.shape[0]] = sensed
-        leg = t // leg_steps
-        if leg != current_leg:
-            current_leg = leg
-            search_heading[:] = search_table[:, leg]
+        heard_at, heard, sensed_at, sensed_list, observed = sense_tick(st, t, key, leg_steps, cp, npar, table, mp,
+                                                                       counters, local, observed)
         for i in range(n):
-            search_heading[i] = search_heading_at_wall(search_heading[i], robot_pos[i, 0], robot_pos[i, 1], cp)
-            if local:  # the same call on the gathered rows
-                fx, fy = local_force(i, robot_pos, robot_vel, target_pos, heard_at, heard, sensed_at, sensed_list,
-                                     search_heading[i], cp, nbr, tgt, observed, valid)
-            elif direct:  # what estimate() gives here: this tick's responses, all within cr
-                # Neighbour rows are robot rows: their observed targets are their sensed rows.
-                fx, fy = control_force(robot_pos[i], robot_vel[i], robot_pos, known[i], sensed,
-                                       target_pos, sensed[i], search_heading[i], cp)
-            else:
-                _neighbours(robot_pos, i, t, mem_sent, hist_pos, hist_vel, mp, est, mask)
-                if observes:  # what each remembered report said it observed, of its own tick
-                    _observed_rows(i, mem_sent, hist_sensed, mask, est_observed)
-                fx, fy = control_force(robot_pos[i], robot_vel[i], est, mask, est_observed,
-                                       target_pos, sensed[i], search_heading[i], cp)
-            if command_lost(key, t, i, npar):
-                fx, fy = 0.0, 0.0
-            force[i, 0] = fx
-            force[i, 1] = fy
+            fx, fy = scripted_force(st, i, t, cp, npar, mp, local, heard_at, heard, sensed_at, sensed_list,
+                                    observed)
+            st.force[i, 0] = fx
+            st.force[i, 1] = fy
             if estimates:
-                _tally(robot_pos, i, t, known, direct, mask, mem_sent, sensed, cp, sums)
-        apply_dynamics(robot_pos, robot_vel, robot_heading, robot_turn, force, dp)
-        move_targets(target_pos, target_vel, dp.dt, size)
+                _tally(robot_pos, i, t, st.known, direct, st.mask, st.mem_sent, st.sensed, cp, sums)
+        move_tick(st, t, key, npar, dp)
         obs_out[t] = observed_fraction(robot_pos, target_pos, cp.sensing_radius)
         if not coverage:
             cov_out[t] = np.nan  # not asked for: eq. 2 is a fifth of the cost of a step
