@@ -38,6 +38,7 @@ from runtime.security import SecurityError, explain_connect_failure
 from runtime.transport import TransportError, client_config, endpoint_listens, open_session
 from runtime.warmup import warm_up_telling
 from swarm.control import control_force
+from swarm.policy import PolicyError, load_policy
 
 PREFIX = "launch.py agent: "
 
@@ -60,6 +61,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--agents-per-process", type=int, default=0, metavar="K",
                    help="split the ids into processes of K robots each (default: all in this one); "
                         "the processes are forked after start-up, before any Zenoh session opens")
+    p.add_argument("--policy", metavar="FILE",
+                   help="drive the robots with a learned policy (.npz, docs/rl.md) instead of the strategy")
     add_agent_flags(p)
     p.add_argument("--exit-with-parent", action="store_true", help=argparse.SUPPRESS)
     p.add_argument("--status-fd", type=int, help=argparse.SUPPRESS)  # report to a parent command
@@ -87,6 +90,13 @@ def main(argv: list[str]) -> int:
         print(f"launch.py agent: error: --agents-per-process must be >= 1, got {args.agents_per_process}",
               file=sys.stderr)
         return 2
+    args.policy_data = None
+    if args.policy is not None:
+        try:
+            args.policy_data = load_policy(args.policy)
+        except PolicyError as exc:
+            print(f"launch.py agent: error: --policy: {exc}", file=sys.stderr)
+            return 2
     if args.exit_with_parent:
         die_with_parent()
     per = args.agents_per_process or len(ids)
@@ -175,7 +185,7 @@ def _run_spawned(args: argparse.Namespace, chunks: list[list[int]], read_end: in
         base += ["--connect-timeout", repr(args.connect_timeout)]
     if args.zenoh_config:
         base += ["--zenoh-config", args.zenoh_config]
-    for flag in ("tls_ca", "tls_cert", "tls_key", "user", "password_file"):
+    for flag in ("tls_ca", "tls_cert", "tls_key", "user", "password_file", "policy"):
         if getattr(args, flag) is not None:
             base += ["--" + flag.replace("_", "-"), getattr(args, flag)]
     procs = [subprocess.Popen(base + ["--ids", ",".join(map(str, chunk))], pass_fds=(write_end,))
@@ -267,7 +277,7 @@ async def _agent_main(args: argparse.Namespace, ids: list[int], report) -> int:
     try:
         node = AgentNode(session, args.run_id, ids, node=args.node, join_timeout=args.join_timeout,
                          link_grace=args.link_grace,
-                         probe=lambda: _listens(args.connect))
+                         probe=lambda: _listens(args.connect), policy=args.policy_data)
         reason = await node.run()
     except AgentError as exc:
         report(_error(exc.template, exc.robots, exc.group))

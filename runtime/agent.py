@@ -37,6 +37,7 @@ from runtime.link import PROBE, BrokerLink, LinkError
 from runtime.robot import RobotAgent
 from runtime.transport import ALIVE, DATA, GONE, LINK_DOWN, LINK_UP, Inbox, Subscriptions, declare_reliable_publisher
 from runtime.warmup import steady_heap
+from swarm.policy import Policy
 from world.config import Scenario
 
 LOST_CONTACT_S = 1.0  # a silence this long before a Failed(disconnected) was an outage
@@ -69,7 +70,7 @@ class AgentNode:
     def __init__(self, session: zenoh.Session, run: str, robots: list[int], *,
                  node: str | None = None, join_timeout: float = 30.0, link_grace: float = 3.0,
                  log: Callable[[str], None] | None = None,
-                 probe: Callable[[], bool | None] | None = None) -> None:
+                 probe: Callable[[], bool | None] | None = None, policy: Policy | None = None) -> None:
         """``probe``: does the broker's endpoint still refuse connections? (False: nothing
         listens; runtime.transport.endpoint_listens). Without it a vanished broker token
         is taken to mean the broker is gone."""
@@ -83,6 +84,7 @@ class AgentNode:
         self.join_timeout = float(join_timeout)
         self.link_grace = float(link_grace)  # seconds without a link to the broker before giving up
         self._probe = probe
+        self.policy = policy  # a learned policy (swarm.policy) instead of the scenario's strategy
         self._link: BrokerLink | None = None
         self.failed: dict[int, wire.Failed] = {}  # our robots the broker failed, while failed
         self.log = log or (lambda line: print(line, file=sys.stderr, flush=True))
@@ -118,7 +120,7 @@ class AgentNode:
             self._virtual = not wall
             decision_delay = scenario.network.decision_time / self.welcome.time_scale
             queues = {r: asyncio.Queue() for r in self.robots}
-            agents = {r: RobotAgent(r, scenario) for r in self.robots}
+            agents = {r: RobotAgent(r, scenario, self.policy) for r in self.robots}
             self._agents = agents
             try:
                 with steady_heap():

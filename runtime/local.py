@@ -189,7 +189,7 @@ async def run_networked_mission(s: Scenario, out_dir: Path, *, clock: str = "vir
                                 snapshot_format: str = "png", animation: Path | None = None,
                                 animation_ticks: int | None = None, view_port: int | None = None,
                                 on_summary: Callable[[dict[str, Any]], Awaitable[None]] | None = None,
-                                ) -> dict[str, Any]:
+                                policy_file: Path | None = None) -> dict[str, Any]:
     """Run the mission with a broker process and agent processes; return the broker's summary.
 
     The summary (the ideal engine's keys plus message statistics) gains ``startup_s``: wall
@@ -268,7 +268,8 @@ async def run_networked_mission(s: Scenario, out_dir: Path, *, clock: str = "vir
             sys.executable, str(LAUNCH), "agent", "--connect", endpoint,
             "--ids", f"0-{s.robots - 1}", "--agents-per-process", str(agents_per_process),
             "--run-id", run, "--exit-with-parent", "--join-timeout", repr(join_timeout),
-            "--user", "agents"], env={**os.environ, PASSWORD_ENV: password})
+            "--user", "agents", *(["--policy", str(policy_file)] if policy_file else [])],
+            env={**os.environ, PASSWORD_ENV: password})
         view_url = None
         if view_port is not None:
             viewer = await children.start("viewer", [
@@ -366,7 +367,7 @@ async def _follow(broker: asyncio.subprocess.Process, children: _Children, bar, 
 async def run_in_process(s: Scenario, *, robots_per_node: int | None = None, clock: str = "virtual",
                          time_scale: float = 1.0, host: str = "127.0.0.1", run: str | None = None,
                          record_trials: int | None = None, join_timeout: float = 10.0,
-                         step_timeout: float = 10.0):
+                         step_timeout: float = 10.0, policy=None):
     """Broker and agent nodes as tasks of this event loop, over real Zenoh sessions.
 
     The same code paths as the multi-process run (router session, client sessions, the wire,
@@ -392,7 +393,7 @@ async def run_in_process(s: Scenario, *, robots_per_node: int | None = None, clo
             client = open_session(client_config([endpoint]))
             clients.append(client)
             nodes.append(AgentNode(client, run, list(range(first, min(s.robots, first + per))),
-                                   join_timeout=join_timeout))
+                                   join_timeout=join_timeout, policy=policy))
         async with asyncio.TaskGroup() as group:
             group.create_task(broker.run())
             for node in nodes:

@@ -15,7 +15,9 @@ from numba import njit
 
 from runtime import wire
 from swarm.control import ACMOMMT, LOCAL, control_force, control_params, search_heading_at_wall
+from swarm.features import feature_params, observation_size, robot_features
 from swarm.memory import NEVER, memory_params, neighbour_estimates, remember_all
+from swarm.policy import Policy, check_fits, policy_force
 from world.config import Scenario
 from world.search import search_headings
 
@@ -27,7 +29,8 @@ class RobotAgent:
     each, with the tick it was sent, kept across ticks (and forgotten at a new trial).
     """
 
-    def __init__(self, robot: int, scenario: Scenario) -> None:
+    def __init__(self, robot: int, scenario: Scenario, policy: Policy | None = None) -> None:
+        """``policy``: a learned policy (swarm.policy) decides instead of the scenario's strategy."""
         self.robot = robot
         self.s = scenario
         self.params = control_params(scenario)
@@ -50,6 +53,14 @@ class RobotAgent:
         self._reported: dict[int, list[int]] = {}
         self._reads_observed = self.params.strategy in (ACMOMMT, LOCAL)
         self.decided = True
+        self.policy = policy
+        if policy is not None:
+            check_fits(policy, observation_size(policy.max_targets, policy.max_neighbours), "policy")
+            self._features = feature_params(scenario, policy.max_targets, policy.max_neighbours)
+            self._row = np.zeros(int(policy.sizes[0]))
+            self._scratch = np.zeros((2, int(policy.sizes.max())))
+            self._ages = np.zeros(n, dtype=np.int64)
+            self._force_max = scenario.robot_max_speed / scenario.dt  # eq. 11's F_max
 
     def on_sensing(self, trial: int, tick: int, sensing: wire.RobotSensing) -> wire.Request:
         """A tick begins: remember pose and targets, broadcast a request with our coordinates."""
@@ -96,6 +107,15 @@ class RobotAgent:
         (eqs. 3-9), as a command."""
         sensing = self._sensing
         self.decided = True
+        if self.policy is not None:  # the learned policy's row and force (what learn.batch computes)
+            p = self.policy
+            fx, fy = policy_decision(sensing.x, sensing.y, sensing.vx, sensing.vy, self._sent, self._pos, self._vel,
+                                     self._tick, self.memory, self._est, self._mask, self._ages,
+                                     np.asarray(sensing.target_ids, dtype=np.int64),
+                                     np.asarray(sensing.target_x, dtype=np.float64),
+                                     np.asarray(sensing.target_y, dtype=np.float64), self._features, p.sizes,
+                                     p.params, p.activation, self._force_max, self._row, self._scratch)
+            return wire.Command(robot=self.robot, fx=float(fx), fy=float(fy))
         if not self._reads_observed:  # one compiled call: estimates, rows, control law
             fx, fy = decided_force(sensing.x, sensing.y, sensing.vx, sensing.vy, self._sent, self._pos,
                                    self._vel, self._tick, self.memory, self._est, self._mask,
@@ -152,3 +172,17 @@ def decided_force(x, y, vx, vy, sent, pos, vel, tick, mp, est, mask, target_ids,
     return control_force(np.array([x, y]), np.array([vx, vy]), nbr, np.ones(count, dtype=np.bool_),
                          np.zeros((count, tgt.shape[0]), dtype=np.bool_), tgt,
                          np.ones(tgt.shape[0], dtype=np.bool_), heading, p)
+
+
+@njit(cache=True)
+def policy_decision(x, y, vx, vy, sent, pos, vel, tick, mp, est, mask, ages, target_ids, target_x, target_y,
+                    fp, sizes, params, activation, force_max, row, scratch):
+    """One robot's force from a learned policy: its observation row (swarm.features) from its
+    memory row (swarm.memory.estimate, the reports' velocities and ages) and its sensed targets
+    in ascending id order, through swarm.policy.policy_force."""
+    neighbour_estimates(x, y, sent, pos, vel, tick, mp, est, mask)
+    for j in range(sent.shape[0]):
+        ages[j] = tick - sent[j] if sent[j] != NEVER else 0
+    tgt = _target_rows(target_ids, target_x, target_y)
+    robot_features(x, y, vx, vy, tgt, np.ones(tgt.shape[0], dtype=np.bool_), est, vel, ages, mask, tick, fp, row)
+    return policy_force(row, sizes, params, activation, force_max, scratch)
