@@ -20,6 +20,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "reproduce": ("cli.reproduce", "run the paper's experiment sets, figures and REPRODUCTION.md"),
     "study": ("cli.study", "run the network study (loss, latency, memory, radio, real network) and STUDY.md"),
     "view": ("cli.view", "serve a web page showing a running mission live"),
+    "evaluate": ("cli.evaluate", "compare learned policies with the strategies on held-out trials (docs/rl.md)"),
     "train": ("cli.train", "learn a shared policy for the robots on the ideal engine (docs/rl.md)"),
 }
 

@@ -169,6 +169,10 @@ def mission_parser(prog: str = "launch.py", broker: bool = False) -> OneLinePars
     add("--agents-per-process", type=int,
         help=argparse.SUPPRESS if broker else
         "networked: robots driven by each agent process (default 1, but at most 24 agent processes)")
+    if not broker:
+        add("--policy", type=Path, metavar="FILE",
+            help="networked: the robots' agents decide with this learned policy (.npz from launch.py train, "
+                 "docs/rl.md) instead of --strategy")
     add("--out", type=folder, help="results folder, new or empty (default a new folder under runs/)")
     add("--overwrite", action="store_true",
         help="--out may hold an earlier run: its files are deleted first")
@@ -297,6 +301,16 @@ def run_mission(argv: list[str]) -> int:
     from experiments.missions import ideal_memory_need, run_ideal_mission
     from experiments.results import RunFolderError, mark_unfinished, new_run_dir, prepare_run_dir, read_summary
 
+    if args.policy is not None:
+        if engine != "networked":
+            fail("--policy needs the networked engine (the ideal engine's rollout of a policy is "
+                 "learn.batch, docs/rl.md)")
+        from swarm.policy import PolicyError, load_policy
+
+        try:
+            load_policy(args.policy)
+        except PolicyError as exc:
+            fail(f"--policy: {exc}")
     if engine == "networked":
         clock, time_scale = networked_options(args)
         check_run_memory(scenario, "networked", recorded_states=scenario.steps + 1)
@@ -329,7 +343,7 @@ def run_mission(argv: list[str]) -> int:
                     agents_per_process=args.agents_per_process, progress=not args.no_progress,
                     picture=not args.no_snapshot, snapshot_format=args.snapshot_format,
                     animation=animation, animation_ticks=animation_ticks, view_port=args.view,
-                    on_summary=show_summary))
+                    on_summary=show_summary, policy_file=args.policy))
             except NetworkedError as exc:
                 mark_unfinished(out, scenario, engine, "failed", str(exc))
                 sys.stderr.write(f"launch.py: error: {exc}\n")

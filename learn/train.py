@@ -98,6 +98,17 @@ class Progress(NamedTuple):
     population: np.ndarray  # float[k]: the candidates' mean
 
 
+def initial_parameters(sizes, seed: int) -> np.ndarray:
+    """The learner's starting point: weights ~ N(0, 1/fan_in), biases 0, from its own seed."""
+    init = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(2**32 - 1,)))
+    theta = np.zeros(parameter_count(list(sizes)))
+    offset = 0
+    for a, b in zip(sizes[:-1], sizes[1:], strict=True):
+        theta[offset:offset + a * b] = init.normal(0.0, 1.0 / np.sqrt(a), a * b)
+        offset += a * b + b
+    return theta
+
+
 def _sizes(c: TrainConfig, width: int) -> list[int]:
     return [width, *c.hidden, 2]
 
@@ -129,12 +140,7 @@ def train(s: Scenario, c: TrainConfig, out: Path, *, resume: bool = False, progr
             theta, m, v = f["theta"].copy(), f["m"].copy(), f["v"].copy()
             curve = [list(f["iteration"]), list(f["centre"]), list(f["population"])]
     else:
-        init = np.random.default_rng(np.random.SeedSequence(c.seed, spawn_key=(2**32 - 1,)))
-        theta = np.zeros(count)
-        offset = 0
-        for a, b in zip(sizes[:-1], sizes[1:], strict=True):  # weights ~ N(0, 1/fan_in), biases 0
-            theta[offset:offset + a * b] = init.normal(0.0, 1.0 / np.sqrt(a), a * b)
-            offset += a * b + b
+        theta = initial_parameters(sizes, c.seed)
         m, v = np.zeros(count), np.zeros(count)
         curve = [[], [], []]
     start = len(curve[0])

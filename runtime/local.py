@@ -268,7 +268,7 @@ async def run_networked_mission(s: Scenario, out_dir: Path, *, clock: str = "vir
             sys.executable, str(LAUNCH), "agent", "--connect", endpoint,
             "--ids", f"0-{s.robots - 1}", "--agents-per-process", str(agents_per_process),
             "--run-id", run, "--exit-with-parent", "--join-timeout", repr(join_timeout),
-            "--user", "agents", *(["--policy", str(policy_file)] if policy_file else [])],
+            "--user", "agents", *(["--policy", str(Path(policy_file).resolve())] if policy_file else [])],
             env={**os.environ, PASSWORD_ENV: password})
         view_url = None
         if view_port is not None:
