@@ -34,6 +34,7 @@ from runtime import wire
 from runtime.agent import AgentError, AgentNode, warm_up
 from runtime.broker.records import id_ranges
 from runtime.local import die_with_parent
+from runtime.robot import warm_up_policy
 from runtime.security import SecurityError, explain_connect_failure
 from runtime.transport import TransportError, client_config, endpoint_listens, open_session
 from runtime.warmup import warm_up_telling
@@ -111,6 +112,8 @@ def main(argv: list[str]) -> int:
     if args.status_fd is None:  # a spawned child of a command: its parent warmed up
         warm_up_telling(warm_up, (control_force,), "the control law",
                         lambda line: print(PREFIX + line, file=sys.stderr, flush=True))
+        if args.policy_data is not None:
+            warm_up_policy(args.policy_data)
     if len(chunks) == 1:
         if args.node is None and args.user is not None:
             args.node = args.user  # the node name an access-control grant names

@@ -125,14 +125,12 @@ def _scripted_world(st, t, cp, npar, mp, out):
         out[i, 1] = fy
 
 
-@njit(cache=True, parallel=True)
 def _scripted(bs, t, cp, npar, mp, out):
     """The scenario's strategy's force for every robot of every world (world.engine.scripted_force)."""
     for b in prange(bs.robot_pos.shape[0]):
         _scripted_world(_world(bs, b), t, cp, npar, mp, out[b])
 
 
-@njit(cache=True, parallel=True)
 def _policy(obs, sizes, params, activation, force_max, out):
     """The policy's force for every row of obs (B, n, D), one row at a time (swarm.policy)."""
     width = 0
@@ -175,14 +173,52 @@ def _act_world(st, t, key, npar, dp, sensing_radius, actions, reward_mode, cover
     return team
 
 
-@njit(cache=True, parallel=True)
-def _act(bs, t, keys, npar, dp, sensing_radius, actions, reward_mode, coverage_weight, rewards, team):
-    """Tick t's forces from ``actions`` (B, n, 2), move_tick in every world, and the rewards of
-    the new state: eq. 1 of the team (TEAM) or the share of the targets robot i senses (OWN),
-    plus coverage_weight x eq. 2."""
+def _advance(bs, t, keys, leg_steps, cp, npar, table, mp, dp, fp, actions, reward_mode, coverage_weight, rewards,
+             team, counters, obs):
+    """Tick t's forces from ``actions`` (B, n, 2), move_tick in every world, the rewards of the new
+    state (eq. 1 of the team, TEAM, or the share of the targets robot i senses, OWN; plus
+    coverage_weight x eq. 2), then sense_tick of tick t + 1 and every robot's row into obs: one
+    step of the environment in one compiled call."""
     for b in prange(bs.robot_pos.shape[0]):
-        team[b] = _act_world(_world(bs, b), t, keys[b], npar, dp, sensing_radius, actions[b], reward_mode,
-                             coverage_weight, rewards[b])
+        st = _world(bs, b)
+        team[b] = _act_world(st, t, keys[b], npar, dp, cp.sensing_radius, actions[b], reward_mode, coverage_weight,
+                             rewards[b])
+        _sense_observe_world(st, t + 1, keys[b], leg_steps, cp, npar, table, mp, counters[b], fp, obs[b])
+
+
+# Threads pay off for many worlds; for a few, starting them costs more than the step (and much
+# more on a loaded machine), so small batches take the same loops without them (each a function
+# of its own: numba's cache tells compiled versions apart by function, not by its options).
+PARALLEL_MIN_BATCH = 16
+_advance_parallel = njit(cache=True, parallel=True)(_advance)
+_scripted_parallel = njit(cache=True, parallel=True)(_scripted)
+_policy_parallel = njit(cache=True, parallel=True)(_policy)
+
+
+@njit(cache=True)
+def _advance_serial(bs, t, keys, leg_steps, cp, npar, table, mp, dp, fp, actions, reward_mode, coverage_weight,
+                    rewards, team, counters, obs):
+    for b in range(bs.robot_pos.shape[0]):
+        st = _world(bs, b)
+        team[b] = _act_world(st, t, keys[b], npar, dp, cp.sensing_radius, actions[b], reward_mode, coverage_weight,
+                             rewards[b])
+        _sense_observe_world(st, t + 1, keys[b], leg_steps, cp, npar, table, mp, counters[b], fp, obs[b])
+
+
+@njit(cache=True)
+def _scripted_serial(bs, t, cp, npar, mp, out):
+    for b in range(bs.robot_pos.shape[0]):
+        _scripted_world(_world(bs, b), t, cp, npar, mp, out[b])
+
+
+@njit(cache=True)
+def _policy_serial(obs, sizes, params, activation, force_max, out):
+    scratch = np.zeros((2, sizes.max()))
+    for b in range(obs.shape[0]):
+        for i in range(obs.shape[1]):
+            fx, fy = policy_force(obs[b, i], sizes, params, activation, force_max, scratch)
+            out[b, i, 0] = fx
+            out[b, i, 1] = fy
 
 
 class BatchedWorlds:
@@ -254,13 +290,15 @@ class BatchedWorlds:
 
     def scripted_forces(self) -> np.ndarray:
         """(B, n, 2): the scenario's strategy's forces at this tick (what run_ideal would apply)."""
-        _scripted(self.state, self.tick, self.cp, self.npar, self.mp, self.forces)
+        scripted = _scripted_parallel if self.batch >= PARALLEL_MIN_BATCH else _scripted_serial
+        scripted(self.state, self.tick, self.cp, self.npar, self.mp, self.forces)
         return self.forces
 
     def policy_forces(self, policy: Policy) -> np.ndarray:
         """(B, n, 2): the policy's forces from this tick's observation rows."""
         check_fits(policy, self.observation_size, "policy")
-        _policy(self.obs, policy.sizes, policy.params, policy.activation, self.force_max, self.forces)
+        forward = _policy_parallel if self.batch >= PARALLEL_MIN_BATCH else _policy_serial
+        forward(self.obs, policy.sizes, policy.params, policy.activation, self.force_max, self.forces)
         return self.forces
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
@@ -274,9 +312,10 @@ class BatchedWorlds:
         actions = np.ascontiguousarray(actions, dtype=np.float64)
         if actions.shape != (self.batch, self.robots, 2):
             raise ValueError(f"actions must have shape {(self.batch, self.robots, 2)}, got {actions.shape}")
-        _act(self.state, self.tick, self.keys, self.npar, self.dp, self.cp.sensing_radius, actions,
-             self.reward_mode, self.coverage_weight, self.rewards, self.team)
+        done = self.tick + 1 >= self.steps
+        advance = _advance_parallel if self.batch >= PARALLEL_MIN_BATCH else _advance_serial
+        advance(self.state, self.tick, self.keys, self.scenario.search_leg_steps, self.cp, self.npar, self.table,
+                self.mp, self.dp, self.fp, actions, self.reward_mode, self.coverage_weight, self.rewards, self.team,
+                self._spare_counters if done else self.counters, self.obs)
         self.tick += 1
-        done = self.tick >= self.steps
-        self._sense(self._spare_counters if done else self.counters)
         return self.obs, self.rewards, done

@@ -39,8 +39,8 @@ class TrainConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     activation: str = "tanh"
     sigma: float = 0.1  # perturbation scale
     learning_rate: float = 0.05
-    max_targets: int = 4
-    max_neighbours: int = 4
+    max_targets: int | None = None  # the observation's slots; None: min(m, 4) (learn.batch)
+    max_neighbours: int | None = None  # None: min(n - 1, 4)
     seed: int = 0  # the learner's own draws (initial parameters, perturbations)
 
 
@@ -49,6 +49,8 @@ def check_train_config(c: TrainConfig) -> TrainConfig:
     for name, low in (("iterations", 1), ("population", 1), ("episodes", 1), ("max_targets", 0),
                       ("max_neighbours", 0), ("seed", 0)):
         value = getattr(c, name)
+        if value is None and name.startswith("max_"):
+            continue
         if not isinstance(value, int) or isinstance(value, bool) or value < low:
             raise ConfigError(f"{name} must be an integer >= {low}, got {value!r}")
     if not c.hidden or any(not isinstance(h, int) or h < 1 for h in c.hidden):
@@ -176,7 +178,7 @@ def train(s: Scenario, c: TrainConfig, out: Path, *, resume: bool = False, progr
         if on_iteration is not None:
             on_iteration(k)
     bar.close()
-    policy = new_policy(sizes, c.activation, c.max_targets, c.max_neighbours, theta)
+    policy = new_policy(sizes, c.activation, worlds.max_targets, worlds.max_neighbours, theta)
     save_policy(out / "policy.npz", policy)
     curve_out = Progress(np.asarray(curve[0], dtype=np.int64), np.asarray(curve[1]), np.asarray(curve[2]))
     return policy, curve_out

@@ -186,3 +186,13 @@ def policy_decision(x, y, vx, vy, sent, pos, vel, tick, mp, est, mask, ages, tar
     tgt = _target_rows(target_ids, target_x, target_y)
     robot_features(x, y, vx, vy, tgt, np.ones(tgt.shape[0], dtype=np.bool_), est, vel, ages, mask, tick, fp, row)
     return policy_force(row, sizes, params, activation, force_max, scratch)
+
+
+def warm_up_policy(policy: Policy) -> None:
+    """Compile (or load from the cache) a policy's decision before joining: the first tick then
+    costs what any tick costs."""
+    s = Scenario(robots=2, targets=1)
+    agent = RobotAgent(0, s, policy)
+    agent.on_sensing(0, 0, wire.RobotSensing(robot=0, x=1.0, y=1.0, vx=0.0, vy=0.0, heading=0.0, target_ids=[0],
+                                             target_x=[2.0], target_y=[2.0]))
+    agent.decide()

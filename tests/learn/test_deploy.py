@@ -6,6 +6,7 @@ import pytest
 
 from learn.batch import BatchedWorlds
 from runtime.local import run_in_process
+from runtime.robot import warm_up_policy
 from swarm.features import observation_size
 from swarm.policy import new_policy, parameter_count
 from world.config import NetworkModel, Scenario
@@ -33,6 +34,7 @@ async def test_networked_policy_equals_the_env_rollout_bit_for_bit(network, memo
     sizes = [observation_size(3, 3), 12, 2]
     policy = new_policy(sizes, "tanh", 3, 3, np.random.default_rng(1).normal(0, 0.6, parameter_count(sizes)))
     track, team, counters = env_rollout(s, policy)
+    warm_up_policy(policy)  # compiled before the broker's step timeout starts counting
     broker = await run_in_process(s, robots_per_node=2, policy=policy)
     assert np.ptp(track[..., 0]) > 1.0  # the policy moves the robots
     for k, r in enumerate(broker.trials):
