@@ -15,7 +15,9 @@ from numba import njit
 
 from runtime import wire
 from swarm.control import ACMOMMT, LOCAL, control_force, control_params, search_heading_at_wall
+from swarm.features import feature_params, observation_size, robot_features
 from swarm.memory import NEVER, memory_params, neighbour_estimates, remember_all
+from swarm.policy import Policy, check_fits, policy_force
 from world.config import Scenario
 from world.search import search_headings
 
@@ -27,7 +29,8 @@ class RobotAgent:
     each, with the tick it was sent, kept across ticks (and forgotten at a new trial).
     """
 
-    def __init__(self, robot: int, scenario: Scenario) -> None:
+    def __init__(self, robot: int, scenario: Scenario, policy: Policy | None = None) -> None:
+        """``policy``: a learned policy (swarm.policy) decides instead of the scenario's strategy."""
         self.robot = robot
         self.s = scenario
         self.params = control_params(scenario)
@@ -53,6 +56,14 @@ class RobotAgent:
         self._reported: dict[int, list[int]] = {}
         self._reads_observed = self.params.strategy in (ACMOMMT, LOCAL)
         self.decided = True
+        self.policy = policy
+        if policy is not None:
+            check_fits(policy, observation_size(policy.max_targets, policy.max_neighbours), "policy")
+            self._features = feature_params(scenario, policy.max_targets, policy.max_neighbours)
+            self._row = np.zeros(int(policy.sizes[0]))
+            self._scratch = np.zeros((2, int(policy.sizes.max())))
+            self._ages = np.zeros(n, dtype=np.int64)
+            self._force_max = scenario.robot_max_speed / scenario.dt  # eq. 11's F_max
 
     def on_sensing(self, trial: int, tick: int, sensing: wire.RobotSensing) -> wire.Request:
         """A tick begins: remember pose and targets, broadcast a request with our coordinates."""
@@ -103,6 +114,15 @@ class RobotAgent:
         self.decided = True
         answered = self._answered.copy()
         self._answered[:] = False  # what arrives from now on answers our next decision
+        if self.policy is not None:  # the learned policy's row and force (what learn.batch computes)
+            p = self.policy
+            fx, fy = policy_decision(sensing.x, sensing.y, sensing.vx, sensing.vy, self._sent, self._pos, self._vel,
+                                     answered, self._tick, self.memory, self._est, self._mask, self._ages,
+                                     np.asarray(sensing.target_ids, dtype=np.int64),
+                                     np.asarray(sensing.target_x, dtype=np.float64),
+                                     np.asarray(sensing.target_y, dtype=np.float64), self._features, p.sizes,
+                                     p.params, p.activation, self._force_max, self._row, self._scratch)
+            return wire.Command(robot=self.robot, fx=float(fx), fy=float(fy))
         if not self._reads_observed:  # one compiled call: estimates, rows, control law
             fx, fy = decided_force(sensing.x, sensing.y, sensing.vx, sensing.vy, self._sent, self._pos,
                                    self._vel, answered, self._tick, self.memory, self._est, self._mask,
@@ -170,3 +190,27 @@ def decided_force(x, y, vx, vy, sent, pos, vel, answered, tick, mp, est, mask, t
     return control_force(np.array([x, y]), np.array([vx, vy]), nbr, np.ones(count, dtype=np.bool_),
                          np.zeros((count, tgt.shape[0]), dtype=np.bool_), tgt,
                          np.ones(tgt.shape[0], dtype=np.bool_), heading, p)
+
+
+@njit(cache=True)
+def policy_decision(x, y, vx, vy, sent, pos, vel, answered, tick, mp, est, mask, ages, target_ids, target_x,
+                    target_y, fp, sizes, params, activation, force_max, row, scratch):
+    """One robot's force from a learned policy: its observation row (swarm.features) from its
+    memory row (swarm.memory.estimate, the reports' velocities and ages) and its sensed targets
+    in ascending id order, through swarm.policy.policy_force."""
+    neighbour_estimates(x, y, sent, pos, vel, answered, tick, mp, est, mask)
+    for j in range(sent.shape[0]):
+        ages[j] = tick - sent[j] if sent[j] != NEVER else 0
+    tgt = _target_rows(target_ids, target_x, target_y)
+    robot_features(x, y, vx, vy, tgt, np.ones(tgt.shape[0], dtype=np.bool_), est, vel, ages, mask, tick, fp, row)
+    return policy_force(row, sizes, params, activation, force_max, scratch)
+
+
+def warm_up_policy(policy: Policy) -> None:
+    """Compile (or load from the cache) a policy's decision before joining: the first tick then
+    costs what any tick costs."""
+    s = Scenario(robots=2, targets=1)
+    agent = RobotAgent(0, s, policy)
+    agent.on_sensing(0, 0, wire.RobotSensing(robot=0, x=1.0, y=1.0, vx=0.0, vy=0.0, heading=0.0, target_ids=[0],
+                                             target_x=[2.0], target_y=[2.0]))
+    agent.decide()
