@@ -69,6 +69,13 @@ response, the velocity and the tick it was sent (late responses arrive in later 
 predictive_tracking; a version-4 agent's decoder refuses a Welcome carrying fields it does not know, so the version
 says it); the messages are unchanged."""
 
+# Versions a broker admits. The messages of 4 and 5 are the same; 5's scenario has fields 4's
+# does not know, so a version-4 node is welcomed with a scenario without them, which is the
+# same mission only while they hold their defaults (welcome_payload).
+ACCEPTED_SCHEMAS = (4, 5)
+SCHEMA_5_FIELDS = (("network", "delay_model"), ("network", "delay_groups"), ("forget_unanswered",),
+                   ("predictive_tracking",))
+
 KEY_ROOT = "ldrt"
 NAME_PATTERN = "^[A-Za-z0-9_-]{1,64}$"  # run and node ids: safe as one key-expression chunk
 
@@ -384,3 +391,28 @@ def json_schema() -> str:
         "$defs": components,
     }
     return json.dumps(document, indent=2, sort_keys=True)
+
+
+def welcome_payload(welcome: Welcome, schema: int) -> bytes:
+    """``welcome`` encoded for a node that joined with ``schema`` (one of ACCEPTED_SCHEMAS).
+
+    Version 5 is ``encode(welcome)``. Version 4: the same message, ``schema`` 4, and the
+    scenario without SCHEMA_5_FIELDS; ValueError (one line, for the Reject) when one of them is
+    not at its default, because a version-4 agent would then run another mission."""
+    if schema == SCHEMA_VERSION:
+        return encode(welcome)
+    default = msgspec.to_builtins(Scenario())
+    data = msgspec.to_builtins(welcome)
+    data["schema"] = schema
+    changed = []
+    for path in SCHEMA_5_FIELDS:
+        *parents, name = path
+        given, base = data["scenario"], default
+        for part in parents:
+            given, base = given[part], base[part]
+        if given.pop(name) != base[name]:
+            changed.append(".".join(path))
+    if changed:
+        raise ValueError(f"this mission sets {', '.join(changed)}, which schema version {schema} does not "
+                         f"have; join with schema version {SCHEMA_VERSION}")
+    return msgspec.msgpack.encode(data)

@@ -32,6 +32,7 @@ class Node:
     robot_set: frozenset[int]
     publisher: Any
     left: bool = False
+    schema: int = wire.SCHEMA_VERSION  # the version it joined with (wire.ACCEPTED_SCHEMAS)
 
 
 class Admission:
@@ -51,9 +52,14 @@ class Admission:
     def _on_join(self, msg: wire.Join) -> None:
         n = self.s.robots
         robots = tuple(sorted(msg.robots))
-        if msg.schema != wire.SCHEMA_VERSION:
+        if msg.schema not in wire.ACCEPTED_SCHEMAS:
             return self._reject(msg.node, f"schema version {msg.schema} is not supported; "
-                                          f"this broker speaks version {wire.SCHEMA_VERSION}")
+                                          f"this broker speaks version {wire.SCHEMA_VERSION} "
+                                          f"(and {', '.join(map(str, wire.ACCEPTED_SCHEMAS[:-1]))})")
+        try:  # a version-4 node can run this mission only if it needs nothing of version 5
+            wire.welcome_payload(self._welcome_message("check", ()), msg.schema)
+        except ValueError as exc:
+            return self._reject(msg.node, str(exc))
         if not robots or len(set(robots)) != len(robots) or robots[-1] >= n:
             return self._reject(msg.node, f"robot ids must be distinct and in 0..{n - 1}, "
                                           f"got {list(msg.robots)}")
@@ -78,17 +84,20 @@ class Admission:
             return self._reject(msg.node, f"robot(s) {id_ranges(taken)} already joined from node "
                                           f"{self.owner[taken[0]]}")
         publisher = declare_reliable_publisher(self.session, wire.down_key(self.run_id, msg.node))
-        node = Node(msg.node, robots, frozenset(robots), publisher)
+        node = Node(msg.node, robots, frozenset(robots), publisher, schema=msg.schema)
         self.nodes[msg.node] = node
         for r in robots:
             self.owner[r] = msg.node
         self._welcome(node)
 
+    def _welcome_message(self, name: str, robots) -> wire.Welcome:
+        return wire.Welcome(schema=wire.SCHEMA_VERSION, run=self.run_id, node=name, robots=list(robots),
+                            scenario=self.s, clock=self.clock, time_scale=self.time_scale,
+                            deadline=self.step_timeout, first_deadline=self.first_deadline)
+
     def _welcome(self, node: Node) -> None:
-        self._send(node, wire.Welcome(schema=wire.SCHEMA_VERSION, run=self.run_id, node=node.name,
-                                      robots=list(node.robots), scenario=self.s, clock=self.clock,
-                                      time_scale=self.time_scale, deadline=self.step_timeout,
-                                      first_deadline=self.first_deadline))
+        node.publisher.put(wire.welcome_payload(self._welcome_message(node.name, node.robots), node.schema))
+        self._wire_sent += 1
 
     def _reject(self, node_name: str, reason: str) -> None:
         self._stats[STAT_INDEX["invalid"]] += 1

@@ -41,7 +41,8 @@ except ImportError:
     pack = msgspec.msgpack.encode
     unpack = msgspec.msgpack.decode
 
-SCHEMA = 5
+SCHEMA = 5  # the version it speaks by default; --schema 4 too (their messages are the same)
+SCHEMAS = (4, 5)
 MISTAKES = ("none", "float32", "bad-entry", "empty-responses", "slow-first-tick", "wrong-targets",
             "undecodable")
 SLOW_FIRST_TICK_S = 3.0  # longer than the tests' deadline, shorter than the first one
@@ -119,6 +120,8 @@ def main() -> int:
     p.add_argument("--user")
     p.add_argument("--join-timeout", type=float, default=30.0)
     p.add_argument("--mistake", choices=MISTAKES, default="none")
+    p.add_argument("--schema", type=int, choices=SCHEMAS, default=SCHEMA,
+                   help="the wire schema version to join with (version 4 knows fewer scenario fields)")
     args = p.parse_args()
     ids = parse_ids(args.ids)
     node = args.user or args.node  # under access control the node name is the user name
@@ -145,7 +148,7 @@ def run(session, root: str, node: str, ids: list[int], args, inbox: queue.Queue)
     up = session.declare_publisher(f"{root}/node/{node}/up", congestion_control=zenoh.CongestionControl.BLOCK,
                                    reliability=zenoh.Reliability.RELIABLE)
     try:
-        welcome = join(up, inbox, node, ids, args.join_timeout)
+        welcome = join(up, inbox, node, ids, args.join_timeout, args.schema)
         if welcome is None:
             return 1
         return mission(up, inbox, welcome, ids, args.mistake)
@@ -158,11 +161,11 @@ def run(session, root: str, node: str, ids: list[int], args, inbox: queue.Queue)
             entity.undeclare()
 
 
-def join(up, inbox: queue.Queue, node: str, ids: list[int], timeout: float) -> dict | None:
+def join(up, inbox: queue.Queue, node: str, ids: list[int], timeout: float, schema: int = SCHEMA) -> dict | None:
     """Join every 0.25 s until Welcome or Reject (the first copies may race the broker)."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        up.put(pack({"type": "join", "schema": SCHEMA, "node": node, "robots": ids}))
+        up.put(pack({"type": "join", "schema": schema, "node": node, "robots": ids}))
         until = time.monotonic() + 0.25
         while (left := until - time.monotonic()) > 0:
             try:
@@ -176,6 +179,9 @@ def join(up, inbox: queue.Queue, node: str, ids: list[int], timeout: float) -> d
                 say(f"rejected: {msg['reason']}")
                 return None
             if msg["type"] == "welcome":
+                if msg["schema"] != schema:
+                    say(f"welcomed with schema {msg['schema']}, joined with {schema}")
+                    return None
                 return msg
     say(f"no answer to Join within {timeout:g} s")
     return None

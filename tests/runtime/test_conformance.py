@@ -189,3 +189,29 @@ def test_a_slow_first_tick_does_not_cost_the_robots(missions, tmp_path):
     assert broker.wait(30) == 0 and outsider.wait(10) == 0 and ours.wait(10) == 0
     assert summary["failures"] == [] and summary["status"] == "complete"
     assert summary["first_deadline_s"] == 10.0 and summary["deadline_s"] == 1.0
+
+
+def test_a_schema_4_agent_runs_a_mission_that_needs_nothing_of_schema_5(missions, tmp_path):
+    """Schema 4 stays accepted: its messages are 5's, and its Welcome carries the scenario
+    without the fields 5 added (wire.SCHEMA_5_FIELDS), which this mission leaves at their
+    defaults; beside a schema-5 agent, nothing is invalid and the run is the ideal engine's."""
+    where = endpoint()
+    broker = missions.broker(where, LOSSY, tmp_path / "four")
+    broker.wait_event(lambda e: e.get("event") == "listening", 30)
+    old = missions.conformance(where, "0-2", "--schema", "4")
+    new = missions.conformance(where, "3-5")
+    summary = broker.summary()
+    assert broker.wait(30) == 0 and old.wait(10) == 0 and new.wait(10) == 0, old.stderr
+    assert summary["messages"]["invalid"] == 0, summary["invalid_reasons"]
+    assert summary["status"] == "complete" and summary["deterministic"]
+
+
+def test_a_schema_4_agent_is_refused_a_mission_it_could_not_run(missions, tmp_path):
+    where = endpoint()
+    broker = missions.broker(where, [*LOSSY, "--delay-model", "exponential"], tmp_path / "refused",
+                             "--join-timeout", "5")
+    broker.wait_event(lambda e: e.get("event") == "listening", 30)
+    old = missions.conformance(where, "0-5", "--schema", "4", "--join-timeout", "5")
+    assert old.wait(20) != 0
+    assert any("network.delay_model, which schema version 4 does not have" in line for line in old.stderr)
+    assert broker.wait(30) != 0

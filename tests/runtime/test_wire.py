@@ -131,3 +131,20 @@ def test_keys_are_namespaced_by_run_and_parsed_back():
     assert wire.node_of_up_key("r1", "ldrt/r1/node/n7/down") is None
     assert wire.node_of_up_key("r1", "ldrt/r1/node/a/b/up") is None
     assert wire.node_of_up_key("r1", "ldrt/r1/node//up") is None
+
+
+def test_a_schema_4_welcome_lacks_what_schema_5_added_and_refuses_what_it_cannot_say():
+    from world.config import NetworkModel
+
+    def welcome(s):
+        return wire.Welcome(schema=wire.SCHEMA_VERSION, run="r", node="a", robots=[0], scenario=s,
+                            clock="virtual", time_scale=1.0, deadline=2.0, first_deadline=10.0)
+
+    four = msgspec.msgpack.decode(wire.welcome_payload(welcome(Scenario(robots=2)), 4))
+    assert four["schema"] == 4 and "forget_unanswered" not in four["scenario"]
+    assert "delay_model" not in four["scenario"]["network"] and "delay_groups" not in four["scenario"]["network"]
+    assert four["scenario"]["robots"] == 2
+    assert wire.decode_down(wire.welcome_payload(welcome(Scenario(robots=2)), 5)).scenario == Scenario(robots=2)
+    changed = Scenario(robots=2, memory=1, forget_unanswered=True, network=NetworkModel(delay_groups=1))
+    with pytest.raises(ValueError, match=r"sets network.delay_groups, forget_unanswered, which schema version 4"):
+        wire.welcome_payload(welcome(changed), 4)
