@@ -33,8 +33,8 @@ from cli.mission import (
 from cli.output import print_summary
 from cli.parsing import fail, valid_name
 from cli.security import add_broker_flags, broker_settings
-from experiments.missions import serve_networked_mission
 from experiments.results import RunFolderError, new_run_dir, prepare_run_dir
+from experiments.served_mission import serve_networked_mission
 from runtime import wire
 from runtime.broker import DEFAULT_DEADLINE_S, BrokerError
 from runtime.local import die_with_parent

@@ -2,7 +2,7 @@
 
 ``Broker`` (runtime.broker.broker) runs a mission for the agent nodes that join over a
 Zenoh session; the command that serves it and writes the run folder is
-``launch.py broker`` (cli.broker -> experiments.missions.serve_networked_mission).
+``launch.py broker`` (cli.broker -> experiments.served_mission.serve_networked_mission).
 """
 
 from runtime.broker.broker import CLOCKS, DEFAULT_DEADLINE_S, FIRST_DEADLINE_S, Broker, BrokerError
