@@ -44,7 +44,7 @@ from experiments.compare import (
 from world.config import ConfigError, scenario_from_dict, scenario_to_dict
 
 PROG = "launch.py compare"
-DEFAULT_MARGIN = 1.0  # pp: the verdict's equivalence margin unless --margin
+DEFAULT_MARGIN = 2.0  # pp: the verdict's equivalence margin unless --margin (the network study's, STUDY.md)
 DEFAULT_TRIALS = 20  # per setting, unless --trials or --config
 # A paired comparison runs every setting on the same worlds: these stay the base's.
 FIXED = {"seed": "the same seed", "trials": "the same trials"}
