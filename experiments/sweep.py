@@ -43,6 +43,10 @@ the choice is judged on held-out seeds::
                                         # paper: one point for all strategies, nearest `paper`
     metric = "observation"
     paper = { ldrt = 88.0, apf = 79.0 } # objective "paper": each strategy's stated value
+    per = ["network.loss"]              # optional: a choice per value of these keys (axis keys
+                                        # of both sets): each loss gets its own best gains
+    where = { "network.loss" = 0.0 }    # optional: choose only from the source's points at
+                                        # these values (e.g. the perfect network)
 """
 
 from __future__ import annotations
@@ -100,6 +104,8 @@ class Tune(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     objective: Literal["best", "paper"] = "best"
     metric: Literal["observation", "coverage"] = "observation"
     paper: dict[str, float] = {}
+    per: list[str] = []  # one choice per value of these keys (axis keys of the source and this set)
+    where: dict[str, Any] = {}  # only the source's grid points at these values
 
 
 class _SweepFile(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
@@ -353,7 +359,7 @@ def parse_sweep(text: str, path: str | Path = "<sweep>", trials: int | None = No
         files.add(plot.file)
 
     if spec.tune is not None:
-        _check_tune(check, spec, set(base) | set(axis_keys))
+        _check_tune(check, spec, set(base) | set(axis_keys), axis_keys)
     skips = _check_skips(check, spec, axes)
 
     configurations: list[Configuration] = []
@@ -410,8 +416,19 @@ def _check_skips(check: _Checker, spec: _SweepFile, axes: list[dict[str, list[An
     return skips
 
 
-def _check_tune(check: _Checker, spec: _SweepFile, fixed: set[str]) -> None:
+def _check_tune(check: _Checker, spec: _SweepFile, fixed: set[str], axis_keys: list[str]) -> None:
     tune = spec.tune
+    for key in tune.per:
+        if key not in axis_keys:
+            check.fail(("tune", "per"), f"per in [tune]: '{key}' must be an axis key of this set "
+                                        f"({', '.join(axis_keys) or 'none: add an [[axis]]'}): a choice is made "
+                                        "for each of its values")
+        if key in tune.keys:
+            check.fail(("tune", "per"), f"per in [tune]: '{key}' is also a tuned key")
+    for key in tune.where:
+        check.check_key(("tune", "where"), key)
+        if key in tune.keys or key in tune.per:
+            check.fail(("tune", "where"), f"where in [tune]: '{key}' is also in keys or per")
     if not _NAME.match(tune.source) or tune.source == spec.name:
         check.fail(("tune", "source"), f"source in [tune] must name another set, got {tune.source!r}")
     if not tune.keys:
@@ -431,14 +448,17 @@ def _check_tune(check: _Checker, spec: _SweepFile, fixed: set[str]) -> None:
         check.fail(("tune", "paper"), "paper in [tune] is only used with objective = \"paper\"")
 
 
-def with_tuned(sweep: Sweep, chosen: dict[str, dict[str, Any]]) -> Sweep:
-    """`sweep` with the tuned fields of each strategy set to `chosen[strategy]` (validated).
+def with_tuned(sweep: Sweep, chosen: dict) -> Sweep:
+    """`sweep` with the tuned fields of each strategy set to `chosen[strategy]` (validated);
+    with ``[tune] per``, `chosen` is keyed first by the tuple of the configuration's values of
+    the ``per`` keys: ``chosen[(0.3,)][strategy]``.
 
     The chosen values join each configuration's point, so results name them; ids follow.
     """
+    per = sweep.tune.per if sweep.tune is not None else []
     configurations = []
     for c in sweep.configurations:
-        values = chosen[c.strategy]
+        values = chosen[tuple(c.point[k] for k in per)][c.strategy] if per else chosen[c.strategy]
         data = scenario_to_dict(c.scenario)
         for key, value in values.items():
             _set_dotted(data, key, value)

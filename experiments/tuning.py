@@ -11,12 +11,18 @@ average of ``metric`` over the source's other grid points (e.g. n = m = 6 and 12
 * ``paper``: one candidate for every strategy, the one whose objectives are nearest the
   paper's stated values (least sum of squared differences).
 
+``where`` restricts the source to its grid points at the given values (e.g. the perfect
+network of a loss map); ``per`` makes one choice for each value of the given keys (axis keys of
+both sets: each loss level of a tuned set gets the gains chosen at that loss on the source).
+
 Ties go to the first candidate in the source's grid order. The chooser reads nothing but the
 results it is given: the same results always give the same choice.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -58,14 +64,63 @@ def candidate_scores(source, strategy: str, keys: list[str], metric: str) -> dic
     return scores
 
 
+def _restricted(source, keep):
+    """``source`` (a report SetResults) with only the configurations ``keep`` accepts."""
+    return dataclasses.replace(source, configs=[c for c in source.configs if keep(c)])
+
+
+def _at(c, values: dict[str, Any]) -> bool:
+    """The configuration's point holds these values (numbers compared as numbers: 1 == 1.0)."""
+    def same(a, b):
+        if isinstance(a, (int, float)) and isinstance(b, (int, float)):
+            return math.isclose(a, b, rel_tol=1e-12, abs_tol=1e-12)
+        return a == b
+
+    return all(k in c.point and same(c.point[k], v) for k, v in values.items())
+
+
 def choose(tune: Tune, strategies: tuple[str, ...], source) -> Choice:
-    """Apply the objective of `tune` to the results of its source set."""
+    """Apply the objective of `tune` to the results of its source set (its ``where`` points);
+    with ``per``, use :func:`choose_per`."""
+    _check_source(tune, source)
+    if tune.where:
+        source = _restricted(source, lambda c: _at(c, tune.where))
+        if not source.configs:
+            raise TuningError(f"[tune] set {tune.source!r} has no grid point at "
+                              + ", ".join(f"{k} = {v!r}" for k, v in tune.where.items()))
+    return _choose(tune, strategies, source)
+
+
+def choose_per(tune: Tune, strategies: tuple[str, ...], source, values: list[tuple]) -> dict[tuple, Choice]:
+    """One choice for each tuple of ``per`` values in ``values`` (the tuned set's), each from the
+    source's points at those values (and at ``where``)."""
+    _check_source(tune, source)
+    choices = {}
+    for at in values:
+        wanted = {**tune.where, **dict(zip(tune.per, at, strict=True))}
+        sub = _restricted(source, lambda c, wanted=wanted: _at(c, wanted))
+        if not sub.configs:
+            raise TuningError(f"[tune] set {tune.source!r} has no grid point at "
+                              + ", ".join(f"{k} = {v!r}" for k, v in wanted.items()))
+        choices[at] = _choose(tune, strategies, sub)
+    return choices
+
+
+def _check_source(tune: Tune, source) -> None:
     if source is None or not source.configs:
         raise TuningError(f"[tune] source set {tune.source!r} has no results: run it first "
                           f"(it is in `launch.py reproduce --sensitivity`)")
     if not source.complete:
         raise TuningError(f"[tune] source set {tune.source!r} is incomplete ({len(source.configs)} of "
                           f"{source.total} configurations): rerun to finish it first")
+    axis_keys = {k for axis in source.axes for k in axis}
+    missing = [k for k in [*tune.per, *tune.where] if k not in axis_keys]
+    if missing:
+        raise TuningError(f"[tune] per / where keys {', '.join(missing)} are not axis keys of set "
+                          f"{tune.source!r} (its axes: {', '.join(sorted(axis_keys))})")
+
+
+def _choose(tune: Tune, strategies: tuple[str, ...], source) -> Choice:
     axis_keys = {k for axis in source.axes for k in axis}
     missing = [k for k in tune.keys if k not in axis_keys]
     if missing:
@@ -86,7 +141,16 @@ def choose(tune: Tune, strategies: tuple[str, ...], source) -> Choice:
     return Choice(tune=tune, chosen=chosen, scores=scores, trials=trials)
 
 
-def resolve(sweep: Sweep, source) -> tuple[Sweep, Choice]:
-    """The runnable form of a tuned `sweep`, its fields chosen from `source`'s results."""
+def per_values(sweep: Sweep) -> list[tuple]:
+    """The tuples of ``[tune] per`` values a tuned set runs at, in grid order."""
+    return list(dict.fromkeys(tuple(c.point[k] for k in sweep.tune.per) for c in sweep.configurations))
+
+
+def resolve(sweep: Sweep, source) -> tuple[Sweep, Choice | dict[tuple, Choice]]:
+    """The runnable form of a tuned `sweep`, its fields chosen from `source`'s results (with
+    ``per``: one choice per value tuple, returned as a dict)."""
+    if sweep.tune.per:
+        choices = choose_per(sweep.tune, sweep.strategies, source, per_values(sweep))
+        return with_tuned(sweep, {at: c.chosen for at, c in choices.items()}), choices
     choice = choose(sweep.tune, sweep.strategies, source)
     return with_tuned(sweep, choice.chosen), choice

@@ -8,7 +8,7 @@ import pytest
 from cli.reproduce import main
 from experiments.report import ConfigResult, SetResults, load_set
 from experiments.sweep import SweepError, parse_sweep, with_tuned
-from experiments.tuning import TuningError, choose
+from experiments.tuning import TuningError, choose, resolve
 
 TUNED = """\
 name = "held"
@@ -146,3 +146,57 @@ def test_tuned_set_runs_after_its_source_with_the_chosen_gains_on_its_own_seed(t
         assert entry["scenario"]["seed"] == 77  # held out: not the map's seed 5
     report = (out / "R.md").read_text()
     assert "(`held`, held-out seeds)" in report and "- **Each strategy at its best** (" in report
+
+
+def loss_map(levels: dict, trials: int = 40) -> SetResults:
+    """levels: {(strategy, alpha, loss): mean observation} at beta 1, n = m = 6 and 12."""
+    rng = np.random.default_rng(1)
+    shared = rng.normal(0, 5, trials)
+    configs = [ConfigResult(id=f"{k}-{n}", strategy=s, point={"robots": n, "targets": n, "alpha": a, "beta": 1.0,
+                                                              "network.loss": p},
+                            scenario={}, observation=level + shared, coverage=level + shared, seconds=0.0)
+               for k, ((s, a, p), level) in enumerate(levels.items()) for n in (6, 12)]
+    return SetResults(name="map", title="map", axes=[["robots", "targets"], ["alpha"], ["beta"], ["network.loss"]],
+                      total=len(configs), configs=configs, folder=None)
+
+
+# LDRT is best at alpha 0.1 on a perfect network and at alpha 1 under loss 0.5; APF the other way
+PER_LOSS = {("ldrt", 0.1, 0.0): 85.0, ("ldrt", 1.0, 0.0): 80.0, ("ldrt", 0.1, 0.5): 60.0, ("ldrt", 1.0, 0.5): 70.0,
+            ("apf", 0.1, 0.0): 75.0, ("apf", 1.0, 0.0): 90.0, ("apf", 0.1, 0.5): 72.0, ("apf", 1.0, 0.5): 65.0}
+PER_TUNED = TUNED.replace('objective = "best"', 'objective = "best"\nper = ["network.loss"]') + \
+    "\n[[axis]]\nnetwork.loss = [0.0, 0.5]\n"
+
+
+def test_per_makes_one_choice_for_each_loss_and_each_configuration_gets_its_own():
+    sweep = parse_sweep(PER_TUNED, "held.toml")
+    tuned, choices = resolve(sweep, loss_map(PER_LOSS))
+    assert {at: c.chosen for at, c in choices.items()} == {
+        (0.0,): {"ldrt": {"alpha": 0.1, "beta": 1.0}, "apf": {"alpha": 1.0, "beta": 1.0}},
+        (0.5,): {"ldrt": {"alpha": 1.0, "beta": 1.0}, "apf": {"alpha": 0.1, "beta": 1.0}}}
+    for c in tuned.configurations:
+        wanted = choices[(c.point["network.loss"],)].chosen[c.strategy]["alpha"]
+        assert c.scenario.alpha == wanted and c.scenario.network.loss == c.point["network.loss"]
+    assert len({c.id for c in tuned.configurations}) == len(tuned.configurations) == 8
+
+
+def test_where_chooses_on_the_perfect_network_only():
+    text = TUNED.replace('objective = "best"', 'objective = "best"\nwhere = { "network.loss" = 0.0 }')
+    sweep = parse_sweep(text, "held.toml")
+    choice = choose(sweep.tune, sweep.strategies, loss_map(PER_LOSS))
+    assert choice.chosen == {"ldrt": {"alpha": 0.1, "beta": 1.0}, "apf": {"alpha": 1.0, "beta": 1.0}}
+    # over both losses LDRT's best would be alpha 1 (75 against 72.5): the restriction decides
+    unrestricted = choose(parse_sweep(TUNED, "held.toml").tune, sweep.strategies, loss_map(PER_LOSS))
+    assert unrestricted.chosen["ldrt"] == {"alpha": 1.0, "beta": 1.0}
+    bad = parse_sweep(text.replace('= 0.0 }', '= 0.3 }'), "held.toml")
+    with pytest.raises(TuningError, match="no grid point at network.loss = 0.3"):
+        choose(bad.tune, bad.strategies, loss_map(PER_LOSS))
+
+
+@pytest.mark.parametrize("old, new, text", [
+    ('per = ["network.loss"]', 'per = ["memory"]', "'memory' must be an axis key of this set"),
+    ('per = ["network.loss"]', 'per = ["alpha"]', "'alpha' must be an axis key"),
+])
+def test_per_must_name_an_axis_key_of_the_tuned_set(old, new, text):
+    with pytest.raises(SweepError) as info:
+        parse_sweep(PER_TUNED.replace(old, new), "bad.toml")
+    assert "\n" not in str(info.value) and text in str(info.value), str(info.value)
