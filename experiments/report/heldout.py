@@ -214,6 +214,23 @@ def per_point_table(held: dict[str, Heldout]) -> list[str]:
     return lines
 
 
+def circular_verdicts(held: dict[str, Heldout]) -> list[str]:
+    """The level verdicts of the sets tuned to be nearest the paper's levels (objective "paper"):
+    circular, as the SN levels are (the cell was chosen by those very numbers)."""
+    found = []
+    for h in held.values():
+        if h.tune is None or h.tune.objective != "paper":
+            continue
+        order = set_strategies(h.set)
+        got = _totals(h.set, order)
+        if got is None:
+            continue
+        totals, _ = got
+        found += [level_verdict(*mean_ci95(totals[x]), h.tune.paper[x], approx=True).verdict
+                  for x in order if x in h.tune.paper]
+    return found
+
+
 def heldout_headline(held: dict[str, Heldout]) -> list[str]:
     """The brief's lines on best against best and at the paper's gains."""
     lines = []
@@ -241,8 +258,9 @@ def heldout_headline(held: dict[str, Heldout]) -> list[str]:
             if objective == "paper":
                 verdicts = {x: level_verdict(*mean_ci95(totals[x]), h.tune.paper[x], approx=True).verdict
                             for x in order if x in h.tune.paper}
-                text += (f" Against the paper's levels (band ±{TOLERANCE_APPROX:g} pp): "
-                         + ", ".join(f"{strategy_name(x)} {v}" for x, v in verdicts.items()) + ".")
+                text += (f" Against the paper's levels (band ±{TOLERANCE_APPROX:g} pp; circular: this cell was "
+                         "chosen to be nearest them, so a match is no evidence, counted with the circular SN "
+                         "levels): " + ", ".join(f"{strategy_name(x)} {v}" for x, v in verdicts.items()) + ".")
             if h.stale:
                 text += " (Stale: rerun.)"
             lines.append(text)

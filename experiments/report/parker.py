@@ -88,7 +88,9 @@ def _difference_cell(s: SetResults, m: float, baseline: str) -> tuple[str, str]:
 
 def parker_section(results: dict[str, SetResults]) -> list[str]:
     """The report's section on A-CMOMMT against Parker's baselines (Markdown lines)."""
-    lines = ["## A-CMOMMT against its source (Parker 2002)", "", *SOURCE]
+    lines = ["## A-CMOMMT against its source (Parker 2002)", "",
+             "A-CMOMMT as we read it (Parker's magnitude functions; our weights and actuation): her formulas "
+             "could not be read here, so what is tested is our reading of them.", "", *SOURCE]
     s = results.get(PARKER_SET)
     if s is None or not s.configs:
         return lines + [f"Not run: `python launch.py reproduce {SWEEP_FILE} --no-report`."]

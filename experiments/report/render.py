@@ -25,7 +25,7 @@ from experiments.plots import plot_curves, plot_snapshot
 from experiments.report.acmommt import acmommt_heldout_section
 from experiments.report.claims import paper_points
 from experiments.report.gains import MAP, gains_figures, gains_headline, gains_section, point_labels
-from experiments.report.heldout import heldout_headline, heldout_section, heldout_sets
+from experiments.report.heldout import circular_verdicts, heldout_headline, heldout_section, heldout_sets
 from experiments.report.parker import parker_section
 from experiments.report.readings import readings_section, wall_section
 from experiments.report.results import SetResults, load_results
@@ -126,14 +126,21 @@ def write_figures(sweeps, results: dict[str, SetResults], figures: Path) -> list
     return written
 
 
-def _headline_count(rows) -> str:
+def _headline_count(rows, circular: list[str] = ()) -> str:
+    """The verdicts by kind; ``circular``: more circular verdicts (the paper-levels cell's)."""
     parts = []
-    for kind, by in kind_counts(rows).items():
+    counts = kind_counts(rows)
+    if circular:
+        for verdict in circular:
+            counts["circular"][verdict].append("the paper-levels cell")
+    for kind, by in counts.items():
         judged = sum(len(by[v]) for v in ("reproduced", "not reproduced", "inconclusive"))
         if not judged:
             continue
         extra = f" ({len(by['inconclusive'])} inconclusive)" if by["inconclusive"] else ""
-        parts.append(f"{SHORT[kind]}: {len(by['reproduced'])} of {judged} reproduced{extra}")
+        name = ("circular SN levels and the paper-levels cell's LDRT and APF levels (no evidence)"
+                if kind == "circular" and circular else SHORT[kind])
+        parts.append(f"{name}: {len(by['reproduced'])} of {judged} reproduced{extra}")
     none = sum(len(by["not comparable"]) for by in kind_counts(rows).values())
     return (f"- **The paper's {len(rows)} statements, by kind** (checked at our default gains, "
             f"below): {'; '.join(parts)}; {none} not comparable.")
@@ -165,7 +172,7 @@ def render(results: dict[str, SetResults], figures: list[Path], report: Path,
               "reproduce --sensitivity`."] if smoke else [])
     brief += gains_headline(results) + heldout_headline(held)
     if not smoke:
-        brief.append(_headline_count(rows))
+        brief.append(_headline_count(rows, circular_verdicts(held)))
     lines = [
         title,
         "",
@@ -192,7 +199,8 @@ def render(results: dict[str, SetResults], figures: list[Path], report: Path,
         "",
         *heldout_section(results, held),
         "",
-        "### A-CMOMMT at its best (Parker 2002; not in the paper)",
+        "### A-CMOMMT at its best (as we read it: Parker's magnitude functions; our weights and actuation; "
+        "Parker 2002, not in the paper)",
         "",
         *acmommt_heldout_section(results, sweeps),
         "",

@@ -197,3 +197,12 @@ def test_smoke_report_says_so_and_counts_nothing(tmp_path):
     title = text.splitlines()[0]
     assert title.startswith("# Smoke run") and "not a reproduction" in title and "5 trials" in title
     assert "statements, by kind" not in text and "**reproduced**" not in text
+
+
+def test_the_paper_levels_cells_verdicts_are_counted_with_the_circular_ones():
+    from experiments.report.render import _headline_count
+
+    line = _headline_count([], ["reproduced", "inconclusive"])
+    assert "circular SN levels and the paper-levels cell's LDRT and APF levels (no evidence): 1 of 2 reproduced " \
+           "(1 inconclusive)" in line
+    assert "paper-levels" not in _headline_count([])
