@@ -18,6 +18,7 @@ from pathlib import Path
 from cli.cluster import add_scheduler_flag, local_jobs, probe_cluster
 from cli.parsing import OneLineParser
 from cli.reproduce import _positive_int
+from experiments.results import RunFolderError, writable_folder
 from experiments.study.sets import QUICK_TRIALS, STUDY_SETS, load_study_sweeps
 from experiments.sweep import SweepError
 
@@ -44,31 +45,51 @@ def parser() -> argparse.ArgumentParser:
                    help="run the real-network section (about 6 minutes; not part of CI), then rewrite STUDY.md")
     p.add_argument("--no-crosscheck", action="store_true",
                    help="skip the networked virtual-clock cross-check")
-    p.add_argument("--out", type=Path, help="results folder (default results/, or results/quick-study/)")
-    p.add_argument("--figures", type=Path, help="figures folder (default figures/, or OUT/figures with --quick)")
-    p.add_argument("--report", type=Path, help="report file (default STUDY.md, or OUT/STUDY.md with --quick)")
+    p.add_argument("--out", type=Path, help="results folder (default results/, or results/quick-study/); given, "
+                                            "the figures and the report go inside it too")
+    p.add_argument("--figures", type=Path, help="figures folder (default figures/, or OUT/figures with --out or "
+                                                "--quick)")
+    p.add_argument("--report", type=Path, help="report file (default STUDY.md, or OUT/STUDY.md with --out or "
+                                               "--quick)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--verbose", action="store_true", help="one line per finished configuration")
     return p
+
+
+def output_paths(args: argparse.Namespace) -> tuple[Path, Path, Path]:
+    """(results, figures, report): the committed figures/ and STUDY.md only when neither --out
+    nor --quick was given; otherwise everything under the results folder."""
+    inside = args.out is not None or args.quick
+    out = args.out if args.out is not None else Path("results/quick-study" if args.quick else "results")
+    figures = args.figures or (out / "figures" if inside else Path("figures"))
+    report = args.report or (out / "STUDY.md" if inside else Path("STUDY.md"))
+    return out, figures, report
 
 
 def main(argv: list[str] | None = None) -> int:
     """`launch.py study`: returns the exit status (2 on bad input, 130 if interrupted)."""
     argv = list(sys.argv[2:] if argv is None else argv)
     args = parser().parse_args(argv)
-    out = args.out or Path("results/quick-study" if args.quick else "results")
-    figures = args.figures or (out / "figures" if args.quick else Path("figures"))
-    report = args.report or (out / "STUDY.md" if args.quick else Path("STUDY.md"))
+    out, figures, report = output_paths(args)
     command = " ".join(["python launch.py study", *argv])
     jobs = local_jobs(args, "launch.py study")
     if jobs is None:
+        return 2
+    try:  # one line, exit 2, before anything runs (as `launch.py reproduce`)
+        writable_folder(out, "--out")
+        writable_folder(figures, "--figures")
+        if report.is_dir():
+            raise RunFolderError(f"--report {report} is a folder; give a file name")
+        writable_folder(report.parent, "--report")
+    except RunFolderError as exc:
+        sys.stderr.write(f"launch.py study: error: {exc}\n")
         return 2
     from experiments.pools import PoolError
     from experiments.study import run_study, run_wall_section
 
     try:
         if args.wall:
-            runs = run_wall_section(out, figures=figures, report=report, command=command)
+            runs = run_wall_section(out, figures=figures, report=report, command=command, smoke=args.quick)
             print(f"real-network section: {len(runs)} runs in {out / 'study-wall'}; report {report}", flush=True)
             return 0
         trials = args.trials if args.trials is not None else (QUICK_TRIALS if args.quick else None)
@@ -81,7 +102,10 @@ def main(argv: list[str] | None = None) -> int:
             probe_cluster(args.scheduler, "launch.py study")  # exits 2 with one line if unusable
         stats, drawn = run_study(sweeps, out, jobs=jobs, figures=figures, report=report, command=command,
                                  crosscheck=not args.no_crosscheck, progress=not args.no_progress,
-                                 verbose=args.verbose, scheduler=args.scheduler)
+                                 verbose=args.verbose, scheduler=args.scheduler, smoke=args.quick)
+    except SweepError as exc:  # a tuned set whose source could not choose
+        sys.stderr.write(f"launch.py study: error: {exc}\n")
+        return 2
     except PoolError as exc:
         sys.stderr.write(f"launch.py study: error: {exc}; finished configurations are saved in {out}: run "
                          "the same command again to resume\n")

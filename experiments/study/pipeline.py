@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 from typing import TextIO
 
+from experiments.reproduce import combine, resolve_tuned
 from experiments.runner import RunStats, engine_fingerprint, run_sweeps
 from experiments.study.crosscheck import run_crosscheck
 from experiments.study.report import COMPUTE_FILE, write_study_report
@@ -27,19 +28,36 @@ def _preload() -> threading.Thread:
     return thread
 
 
-def write_report(out: Path, figures: Path, report: Path, command: str) -> dict[str, Path]:
-    """Draw the figures and write STUDY.md from what ``out`` holds; returns the figures."""
+def write_report(out: Path, figures: Path, report: Path, command: str, smoke: bool = False) -> dict[str, Path]:
+    """Draw the figures and write STUDY.md from what ``out`` holds; returns the figures
+    (``smoke``: the report says it is a smoke run)."""
     from experiments.study.figures import write_figures
 
     study = load_study(out)
     drawn = write_figures(study, figures)
-    write_study_report(study, drawn, report, command, engine_fingerprint())
+    write_study_report(study, drawn, report, command, engine_fingerprint(), smoke=smoke)
     return drawn
+
+
+def compute_sweeps(sweeps: list[Sweep], out: Path, *, jobs: int, progress: bool = True, verbose: bool = False,
+                   log: TextIO | None = None, scheduler: str | None = None) -> RunStats:
+    """Run what ``out`` lacks: the plain sets, then the tuned ones ([tune]: their fields chosen
+    from their source's results, experiments.tuning), as `launch.py reproduce` does."""
+    plain = [s for s in sweeps if s.tune is None]
+    tuned = [s for s in sweeps if s.tune is not None]
+    stats = run_sweeps(plain, out, jobs, progress=progress, verbose=verbose, log=log, desc="study",
+                       scheduler=scheduler)
+    if tuned:
+        more = run_sweeps(resolve_tuned(tuned, out), out, jobs, progress=progress, verbose=verbose, log=log,
+                          desc="study (tuned)", scheduler=scheduler)
+        stats = combine(stats, more)
+    return stats
 
 
 def run_study(sweeps: list[Sweep], out: Path, *, jobs: int, figures: Path, report: Path, command: str,
               crosscheck: bool = True, progress: bool = True, verbose: bool = False,
-              log: TextIO | None = None, scheduler: str | None = None) -> tuple[RunStats, dict[str, Path]]:
+              log: TextIO | None = None, scheduler: str | None = None,
+              smoke: bool = False) -> tuple[RunStats, dict[str, Path]]:
     """Compute what ``out`` lacks (sweeps, then the cross-check), then figures and STUDY.md.
     ``scheduler``: the sweeps on that Dask cluster instead of ``jobs`` local processes
     (experiments.runner.run_sweeps; the cross-check runs here)."""
@@ -47,14 +65,14 @@ def run_study(sweeps: list[Sweep], out: Path, *, jobs: int, figures: Path, repor
     start = time.perf_counter()
     load_before = os.getloadavg()[0]
     preload = _preload()
-    stats = run_sweeps(sweeps, out, jobs, progress=progress, verbose=verbose, log=log, desc="study",
-                       scheduler=scheduler)
+    stats = compute_sweeps(sweeps, out, jobs=jobs, progress=progress, verbose=verbose, log=log,
+                           scheduler=scheduler)
     cross_start = time.perf_counter()
     if crosscheck:
         run_crosscheck(out, log=lambda line: print(line, file=log, flush=True))
     cross_s = time.perf_counter() - cross_start
     preload.join()
-    drawn = write_report(out, figures, report, command)
+    drawn = write_report(out, figures, report, command, smoke)
     total = time.perf_counter() - start
     record = {"finished": time.strftime("%Y-%m-%d %H:%M %Z"), "computed": stats.computed,
               "already_done": stats.already_done, "planned": stats.planned, "jobs": jobs,
@@ -66,14 +84,14 @@ def run_study(sweeps: list[Sweep], out: Path, *, jobs: int, figures: Path, repor
     history = json.loads(path.read_text()).get("runs", []) if path.exists() else []
     path.write_text(json.dumps({"runs": history + [record]}, indent=1) + "\n")
     # the report quotes this record: write it once more with the final numbers
-    write_report(out, figures, report, command)
+    write_report(out, figures, report, command, smoke)
     return stats, drawn
 
 
 def run_wall_section(out: Path, *, figures: Path, report: Path, command: str, log: TextIO | None = None,
-                     **plan) -> list[dict]:
+                     smoke: bool = False, **plan) -> list[dict]:
     """Run the real-network section (what ``out`` lacks of it), then redraw and rewrite STUDY.md."""
     log = sys.stdout if log is None else log
     runs = run_wall(out, log=lambda line: print(line, file=log, flush=True), **plan)
-    write_report(out, figures, report, command)
+    write_report(out, figures, report, command, smoke)
     return runs

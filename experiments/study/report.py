@@ -10,10 +10,9 @@ from pathlib import Path
 
 from experiments.report.rules import fmt
 from experiments.study import findings as F
-from experiments.study.figures import RADIO_VARIANTS, radio_point
 from experiments.study.figures import name as strategy_name
-from experiments.study.results import Study, point
-from experiments.study.sets import GAIN_LABELS, LOSSES, SIZES
+from experiments.study.results import MARGIN, Study, point
+from experiments.study.sets import LOSSES, MAP_LOSSES, SIZES
 from metrics.stats import mean_ci95
 
 COMPUTE_FILE = "study-compute.json"
@@ -36,33 +35,41 @@ def _figure(figures: dict[str, Path], name: str, report: Path, caption: str) -> 
     return [f"![{caption}]({rel})", "", f"*{caption}*", ""]
 
 
-def loss_table(study: Study, gains: str) -> list[str]:
-    strategies = study.strategies("study-loss")
-    head = (["p"] + [f"{strategy_name(s)} n={n}" for n in SIZES for s in strategies]
-            + [f"LDRT − APF n={n}" for n in SIZES])
+def loss_table(study: Study) -> list[str]:
+    """Observation against loss, each strategy at its tuned gains (and the untuned runs)."""
+    columns = [(name, x) for name in ("study-loss", "study-loss-untuned") for x in study.strategies(name)]
+    head = (["p"] + [f"{strategy_name(x)}{' default ranges' if name.endswith('untuned') and x == 'acmommt' else ''} "
+                     f"n={n}" for n in SIZES for name, x in columns] + [f"LDRT − APF n={n}" for n in SIZES])
     rows = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
     for p in LOSSES:
         cells = [f"{p:g}"]
         for n in SIZES:
-            at = point(n, gains, network__loss=p)
-            cells += [_level(study, "study-loss", s, at) for s in strategies]
-        cells += [_diff(study, ("study-loss", "ldrt", point(n, gains, network__loss=p)),
-                        ("study-loss", "apf", point(n, gains, network__loss=p))) for n in SIZES]
+            cells += [_level(study, name, x, point(n, network__loss=p)) for name, x in columns]
+        cells += [_diff(study, ("study-loss", "ldrt", point(n, network__loss=p)),
+                        ("study-loss", "apf", point(n, network__loss=p))) for n in SIZES]
         rows.append("| " + " | ".join(cells) + " |")
+    return rows
+
+
+def lossmap_table(study: Study, n: int) -> list[str]:
+    """LDRT - APF (paired) at every cell of the loss map and every loss."""
+    head = ["(alpha, beta)"] + [f"p = {p:g}" for p in MAP_LOSSES]
+    rows = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
+    for cell in F.map_cells(study):
+        rows.append("| " + " | ".join([F._cell(cell)] + [
+            _diff(study, ("study-lossmap", "ldrt", F._map_at(n, cell, p)),
+                  ("study-lossmap", "apf", F._map_at(n, cell, p))) for p in MAP_LOSSES]) + " |")
     return rows
 
 
 def radio_table(study: Study) -> list[str]:
     strategies = study.strategies("study-radio", moving=True)
-    head = ["radio"] + [f"{strategy_name(s)} n={n} {g}" for g in ("default", "tuned") for n in SIZES
-                        for s in strategies]
+    head = ["radio"] + [f"{strategy_name(s)} n={n}" for n in SIZES for s in strategies]
     rows = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
-    for radio, width, memory, label in RADIO_VARIANTS:
+    for radio, width, memory, label in F.RADIO_VARIANTS:
         cells = [label]
-        for gains in ("default", "tuned"):
-            for n in SIZES:
-                cells += [_level(study, "study-radio", s, radio_point(n, gains, radio, width, memory))
-                          for s in strategies]
+        for n in SIZES:
+            cells += [_level(study, "study-radio", s, F.radio_point(n, radio, width, memory)) for s in strategies]
         rows.append("| " + " | ".join(cells) + " |")
     return rows
 
@@ -113,8 +120,10 @@ def compute_section(study: Study, out: Path) -> list[str]:
     path = Path(out) / COMPUTE_FILE
     runs = json.loads(path.read_text()).get("runs", []) if path.exists() else []
     fresh = [r for r in runs if r["already_done"] == 0 and r["computed"] > 0]
-    for label, run in (("From an empty results folder", fresh[-1] if fresh else None),
-                       ("The last run", runs[-1] if runs else None)):
+    shown = [("From an empty results folder", fresh[-1] if fresh else None)]
+    if runs and (not fresh or runs[-1] is not fresh[-1]):
+        shown.append(("The last run", runs[-1]))  # not the same run printed twice
+    for label, run in shown:
         if run is None:
             continue
         rows += ["", f"{label} ({run['finished']}): {run['computed']} configurations computed "
@@ -130,59 +139,105 @@ def compute_section(study: Study, out: Path) -> list[str]:
     return rows
 
 
-def render(study: Study, figures: dict[str, Path], report: Path, command: str, engine: str) -> str:
-    """The whole STUDY.md text."""
-    loss_lines, _ = F.loss_findings(study)
-    latency_lines, _ = F.latency_findings(study)
+WALL_INTRO = (
+    "Each run is `launch.py`'s networked engine with the wall clock (`--clock wall --time-scale X`): "
+    "a broker process and agent processes on loopback over real Zenoh, real timers, real message "
+    "delays (not deterministic), LDRT at the default gains, seed 2009, shorter missions at the "
+    "slow scales, each run after a warm-up trial that no number here includes. *Virtual clock*: the "
+    "same trials on the perfect network. *Measured model*: the same trials on the ideal engine with each "
+    "message delayed by a draw from the measured answer times and each command lost with the measured "
+    "share of missing commands, calibrated on the same run (so its agreement is not a test out of "
+    "sample). The runs share the 2-core machine with other work (the load column).")
+
+
+def _wall_section(study: Study, figures: dict[str, Path], report: Path) -> list[str]:
+    module = F._wall_module()
+    if module is not None:
+        return module.wall_section(study, figures, report)
     wall_lines, _, predicted = F.wall_findings(study)
+    return ["## The real network beside the model", "", WALL_INTRO, "",
+            *(wall_lines or ["- not run yet: `launch.py study --wall`."]),
+            *([f"- Of the runs where the real network differs significantly from the virtual clock, the measured "
+               f"model is equivalent to it (+-{MARGIN:g} pp) in {predicted}."] if wall_lines else []), "",
+            *_figure(figures, "wall", report, "Real wall-clock runs against the virtual clock and the measured model"),
+            *(wall_table(study) if study.wall else ["*(not run yet: `launch.py study --wall`)*"]), ""]
+
+
+def _choice_line(study: Study) -> str:
+    """Which cells and ranges the protocol chose for the sets at tuned gains."""
+    parts = []
+    for n in SIZES[:1]:
+        at = point(n, network__loss=0.0)
+        for x in study.strategies("study-loss"):
+            parts.append(f"{strategy_name(x)} {study.gains('study-loss', x, at)}")
+    return ", ".join(parts) or "not chosen yet (no results)"
+
+
+def render(study: Study, figures: dict[str, Path], report: Path, command: str, engine: str,
+           smoke: bool = False) -> str:
+    """The whole STUDY.md text (``smoke``: a 5-trial smoke run, said in the title and first line)."""
+    title = "# The network study: loss, latency and stale information, LDRT against APF and the ideal"
+    if smoke:
+        title += " (SMOKE RUN, 5 trials: no finding)"
     lines = [
-        "# The network study: loss, latency and stale information, LDRT against APF and the ideal",
+        title,
         "",
         f"Generated by `{command}` on {time.strftime('%Y-%m-%d %H:%M %Z')} from the results in "
         f"`{study.out}/`; do not edit by hand (rerun the command). Engine source fingerprint: {engine}.",
         "",
         "## In short",
         "",
-        *F.in_short(study),
+        *F.in_short(study, smoke=smoke),
         "",
         "## Setup",
         "",
         "- **Missions**: the paper's arena (100 x 100 m), `sr` = 15 m, `cr` = 30 m, targets at 2 m/s, "
         "1000 s of 1 s ticks, robots deciding 0.5 s into each tick (docs/decisions.md); n = m = 6 and 12; "
-        "LDRT, APF, SN and A-CMOMMT (Parker's weights need the targets other robots report observing, "
-        "so its exchange carries more than coordinates: docs/decisions.md, \"A-CMOMMT\"); 100 trials "
-        "per point on the ideal engine (world/engine.py), seed 2009.",
-        "- **A-CMOMMT has no alpha, beta**: it runs at the default gains only, and the tables and "
-        "figures show those runs under both settings; the findings count it once (default gains).",
-        f"- **Gains**: {GAIN_LABELS['default']}, and {GAIN_LABELS['tuned']}: on a perfect network LDRT "
-        "is ahead of APF there and behind at the defaults, so whether its advantage survives a lossy "
-        "network can only be asked there.",
-        "- **Pairing**: every network setting and strategy runs on the same seed and trial numbers, so "
-        "on the same initial worlds (and the same random numbers wherever the settings share them): "
-        "every difference below is paired, trial by trial.",
+        "LDRT, APF, SN and A-CMOMMT as we read it (Parker's magnitude functions; our weights and actuation: "
+        "its weights need the targets other robots report observing, so its exchange carries more than "
+        "coordinates, docs/decisions.md, \"A-CMOMMT\"), on the ideal engine (world/engine.py).",
+        "- **Gains, chosen and judged apart**: the loss map runs LDRT and APF at 20 cells of the gains map "
+        "(alpha 0.05-1 x beta 0.1-2: both strategies' best cells of the gains map, the default gains, the "
+        "paper-levels cell and the band across the sign boundary) under loss, 50 trials on seed 2009. The "
+        "[tune] protocol (experiments/tuning.py) chooses on it: per loss level for best against best "
+        "(`per`), on its perfect network for every other set (`where`); A-CMOMMT's ranges (dr1, dr2) are "
+        "chosen the same way on its own map (experiments/sensitivity/acmommt-map.toml, the choice "
+        "REPRODUCTION.md reports). Every set at tuned gains runs on seed 2010, 100 trials. Chosen: "
+        f"{_choice_line(study)}. A-CMOMMT at its default ranges (15, 30) is only a labelled sensitivity.",
+        "- **Pairing**: within a seed every network setting and strategy runs on the same trial numbers, "
+        "so on the same initial worlds: every difference below is paired, trial by trial.",
         "- **Loss**: independent with probability p per request and per response; or bursty, a "
         "Gilbert-Elliott chain per directed link (good: nothing lost; bad: all lost), one step per "
-        "tick, started in its stationary state, with mean bad spells of 3 and 20 messages at the same "
-        "mean loss.",
-        "- **Latency**: each message takes L + U[0, L) s; a response that misses the decision point "
-        "is *late* and reaches the robot at the first decision point after it arrives.",
+        "tick, started in its stationary state, with mean bad spells of 3 and 20 messages.",
+        "- **Latency**: each message takes L plus a jitter of 0.1 s whatever L (network.jitter; the "
+        "grid is dense at 0-0.25 s, where the round trip crosses the decision point); a response that "
+        "misses the decision point is *late* and reaches the robot at the first decision point after it "
+        "arrives, where memory K uses it if it is at most K ticks old (older: *too old*, never used).",
         "- **Memory** (swarm/memory.py): a robot keeps each neighbour's last report (position, "
         "velocity, the tick it was measured) and uses it while at most K ticks old (K = 0: the paper's "
-        "exchange); with extrapolation at position + velocity x age; a neighbour counts only while it "
+        "exchange); +x: extrapolated at position + velocity x age; a neighbour counts only while it "
         "is believed within `cr`.",
         "- **Radio**: the disc (all within `cr`, nothing beyond), or soft: each message received with "
-        "probability 1 / (1 + exp((d - cr) / w)) for w = 1.5, 3, 6 m.",
-        "- **Real network**: wall-clock runs over Zenoh on this machine (see its section).",
-        "- Sweep files: `experiments/study/study-*.toml`.",
+        "probability 1 / (1 + exp((d - cr) / w)) for w = 1.5, 3, 6 m; compared with the disc at the same memory.",
+        "- Sweep files: `experiments/study/study-*.toml` (and the A-CMOMMT map they are tuned on).",
         "",
         "## Findings",
         "",
         "Rules, fixed before looking at the numbers:",
         "",
         F.RULES,
-        "**Loss.**",
+        "**Loss over a band of the gains map** (seed 2009, the tuning source).",
         "",
-        *loss_lines,
+        *F.lossmap_findings(study)[0],
+        "",
+        "**Best against best at every loss level** (held-out seed 2010).",
+        "",
+        *F.lossbest_findings(study)[0],
+        "",
+        "**Loss at each strategy's tuned gains** (held-out seed 2010).",
+        "",
+        *F.loss_findings(study)[0],
+        *([f"- A-CMOMMT as we read it: {'; '.join(F.acmommt_lines(study))}."] if F.acmommt_lines(study) else []),
         "",
         "**Bursts.**",
         "",
@@ -190,7 +245,7 @@ def render(study: Study, figures: dict[str, Path], report: Path, command: str, e
         "",
         "**Latency and memory.**",
         "",
-        *latency_lines,
+        *F.latency_findings(study)[0],
         "",
         "**Radio.**",
         "",
@@ -205,53 +260,33 @@ def render(study: Study, figures: dict[str, Path], report: Path, command: str, e
         "",
         *F.check_findings(study),
         "",
-        "**The real network.**",
+        "**Counted once.**",
         "",
-        *(wall_lines or ["- not run yet: `launch.py study --wall`."]),
-        *([f"- Of the runs where the real network differs significantly from the virtual clock, the measured "
-           f"model predicts {predicted}."] if wall_lines else []),
+        *F.duplicate_lines(study),
         "",
         "## Figures",
         "",
-        *_figure(figures, "loss", report, "Observation against independent loss (95% CI bands)"),
-        *_figure(figures, "difference", report, "LDRT - APF against loss, paired per trial (95% CI bands)"),
-        *_figure(figures, "burst", report, "Bursty against independent loss at equal mean loss"),
-        *_figure(figures, "latency6", report, "Latency x memory, n = m = 6"),
-        *_figure(figures, "latency12", report, "Latency x memory, n = m = 12"),
-        *_figure(figures, "radio", report, "Disc against soft-edged radio (95% CIs)"),
+        *_figure(figures, "lossmap", report, "The loss map: LDRT - APF on the perfect network and where the lead ends"),
+        *_figure(figures, "lossbest", report, "Best against best at every loss level (held-out seed, 95% CI bands)"),
+        *_figure(figures, "loss", report, "Observation against independent loss at the tuned gains (95% CI bands)"),
+        *_figure(figures, "burst", report, "Bursty - independent at the same loss per link and tick (95% CI bands)"),
+        *_figure(figures, "latency6", report, "Latency x memory, n = m = 6, with the delivery shares"),
+        *_figure(figures, "latency12", report, "Latency x memory, n = m = 12, with the delivery shares"),
+        *_figure(figures, "radio", report, "Disc against soft-edged radio at the same memory (95% CIs)"),
         *_figure(figures, "density", report, "LDRT's inputs against loss: neighbours, c_R, c_T"),
-        *_figure(figures, "wall", report, "Real wall-clock runs against the virtual clock and the measured model"),
         "## Tables",
         "",
-        f"**Observation (%) against independent loss, {GAIN_LABELS['default']}**",
+        "**Observation (%) against independent loss, each strategy at its tuned gains (seed 2010)**",
         "",
-        *loss_table(study, "default"),
+        *loss_table(study),
         "",
-        f"**Observation (%) against independent loss, {GAIN_LABELS['tuned']}**",
-        "",
-        *loss_table(study, "tuned"),
-        "",
+        *[line for n in SIZES for line in (f"**LDRT − APF (pp, paired) on the loss map, n = m = {n} (seed 2009, "
+                                           "50 trials)**", "", *lossmap_table(study, n), "")],
         "**Observation (%) by radio**",
         "",
         *radio_table(study),
         "",
-        "## The real network beside the model",
-        "",
-        "Each run is `launch.py`'s networked engine with the wall clock (`--clock wall --time-scale X`): "
-        "a broker process and agent processes on loopback over real Zenoh, real timers, real message "
-        "delays (not deterministic), LDRT at the default gains, seed 2009, shorter missions at the "
-        "slow scales, each run after a warm-up trial that no number here includes (its first tick "
-        "also pays the agent processes' start-up: its missing commands are in their own column). "
-        "*Answers measured*: every robot's answer time at the broker (Sensing to Requests, "
-        "RequestDelivery to Responses, wall ms). *Virtual clock*: the same trials on the perfect "
-        "network (the ideal engine, equal to the virtual clock bit for bit: cross-check below). "
-        "*Measured model*: the same trials on the ideal engine with each message delayed by a draw "
-        "from the measured answer times (x time scale, in simulated seconds) and each command lost "
-        "with the measured share of missing commands. The runs share the 2-core machine with other "
-        "work (the load column): the real numbers, unlike every other number here, change from run to run.",
-        "",
-        *(wall_table(study) if study.wall else ["*(not run yet: `launch.py study --wall`)*"]),
-        "",
+        *_wall_section(study, figures, report),
         "## Cross-check: networked virtual clock against the ideal engine",
         "",
         "Sampled points run on the networked engine (a broker and agent nodes over real Zenoh "
@@ -267,8 +302,9 @@ def render(study: Study, figures: dict[str, Path], report: Path, command: str, e
     return "\n".join(lines)
 
 
-def write_study_report(study: Study, figures: dict[str, Path], report: Path, command: str, engine: str) -> None:
+def write_study_report(study: Study, figures: dict[str, Path], report: Path, command: str, engine: str,
+                       smoke: bool = False) -> None:
     """Write STUDY.md."""
     report = Path(report)
     report.parent.mkdir(parents=True, exist_ok=True)
-    report.write_text(render(study, figures, report, command, engine))
+    report.write_text(render(study, figures, report, command, engine, smoke=smoke))

@@ -13,12 +13,15 @@ import numpy as np
 
 from experiments.report import ConfigResult, SetResults, load_set
 from experiments.report.rules import paired
-from experiments.study.sets import GAINLESS_STRATEGIES, STATIC_STRATEGIES, gains_point, size_point
-from metrics.stats import mean_ci95
+from experiments.study.sets import GAINLESS_STRATEGIES, STATIC_STRATEGIES, size_point
+from metrics.stats import Equivalence, equivalence, mean_ci95
 
 CROSSCHECK_FILE = "crosscheck.json"
 WALL_FOLDER = "study-wall"
 BURSTS = (3, 20)  # mean bad spells (messages per directed link) of study-burst.toml
+MARGIN = 2.0  # pp: the equivalence margin of every "recovers / tolerates / same" claim
+TWIN = "-acmommt"  # a study set's A-CMOMMT runs (at its tuned ranges) are in SET-acmommt
+SOURCES = ("acmommt-map",)  # tuning sources of other pipelines the study reads
 
 
 def burst_point(mean_loss: float, burst: int) -> dict[str, float]:
@@ -40,24 +43,62 @@ class Study:
 
     def config(self, set_name: str, strategy: str, point: dict[str, Any]) -> ConfigResult | None:
         """The configuration of ``strategy`` at the point (None if not run). Keys the set
-        does not vary (its [base], e.g. robots in study-latency-n6) are not compared; a
-        strategy without gains is looked up at the default gains, the only ones it runs at."""
+        does not vary (its [base], e.g. robots in study-latency-n6, or tuned gains) are not
+        compared; A-CMOMMT is looked up in the set's twin SET-acmommt (its tuned ranges)."""
+        if strategy in GAINLESS_STRATEGIES and set_name + TWIN in self.sets:
+            set_name = set_name + TWIN
         s = self.sets.get(set_name)
         if s is None:
             return None
         varied = {k for axis in s.axes for k in axis}
-        if strategy in GAINLESS_STRATEGIES:  # run at the default gains only: the same runs
-            point = {**point, **gains_point("default")}
         return s.get(strategy, **{k: v for k, v in point.items() if k in varied})
 
-    def strategies(self, set_name: str, moving: bool = False, gains: str | None = None) -> list[str]:
-        """The strategies of a set, in the sweep file's order (the list is data there);
-        ``moving``: without those whose robots never move (the network cannot change them);
-        ``gains`` other than "default": without those the gains do not change (counted once)."""
-        s = self.sets.get(set_name)
-        found = list(dict.fromkeys(c.strategy for c in s.configs)) if s is not None else []
-        return [x for x in found if not (moving and x in STATIC_STRATEGIES)
-                and not (gains not in (None, "default") and x in GAINLESS_STRATEGIES)]
+    def strategies(self, set_name: str, moving: bool = False) -> list[str]:
+        """The strategies of a set and its A-CMOMMT twin, in the sweep files' order;
+        ``moving``: without those whose robots never move (the network cannot change them)."""
+        found: list[str] = []
+        for name in (set_name, set_name + TWIN):
+            s = self.sets.get(name)
+            found += [c.strategy for c in s.configs] if s is not None else []
+        return [x for x in dict.fromkeys(found) if not (moving and x in STATIC_STRATEGIES)]
+
+    def gains(self, set_name: str, strategy: str, point: dict[str, Any]) -> str:
+        """'(alpha, beta)' of a configuration, or '(dr1, dr2) = (5, 15)' for A-CMOMMT."""
+        c = self.config(set_name, strategy, point)
+        if c is None:
+            return "—"
+        if strategy in GAINLESS_STRATEGIES:
+            return f"(dr1, dr2) = ({c.scenario.get('dr1')}, {c.scenario.get('dr2')})".replace("None", "default")
+        return f"({c.scenario['alpha']:g}, {c.scenario['beta']:g})"
+
+    def equivalent(self, a: tuple[str, str, dict], b: tuple[str, str, dict],
+                   margin: float = MARGIN) -> Equivalence | None:
+        """TOST verdict of the paired difference a - b against +-margin (None if either is missing)."""
+        va, vb = self.observation(*a), self.observation(*b)
+        if va is None or vb is None:
+            return None
+        return equivalence(va - vb, margin)
+
+    def identical(self, a: tuple[str, str, dict], b: tuple[str, str, dict]) -> bool:
+        """The two configurations gave the same observation in every trial (the same run twice)."""
+        va, vb = self.observation(*a), self.observation(*b)
+        return va is not None and vb is not None and np.array_equal(va, vb)
+
+    def shares(self, set_name: str, strategy: str, point: dict[str, Any]) -> dict[str, float]:
+        """Delivery shares of the responses robots asked for (means over trials): on time, late
+        but within memory, too old (late beyond memory: never used), lost; NaN if not measured."""
+        get = {k: self.estimate(set_name, strategy, point, k)[0]
+               for k in ("requests_in_range", "requests_lost", "responses_lost", "responses_late",
+                         "responses_too_old")}
+        asked = get["requests_in_range"]
+        if not asked > 0:
+            return dict.fromkeys(("on time", "late within memory", "too old", "lost"), math.nan)
+        too_old = get["responses_too_old"]  # NaN: an engine without that counter
+        lost = get["requests_lost"] + get["responses_lost"]
+        late = get["responses_late"]
+        return {"on time": (asked - lost - late) / asked,
+                "late within memory": (late - (0.0 if math.isnan(too_old) else too_old)) / asked,
+                "too old": too_old / asked, "lost": lost / asked}
 
     def observation(self, set_name: str, strategy: str, point: dict[str, Any]) -> np.ndarray | None:
         """Per-trial observation (percent) of one configuration."""
@@ -95,10 +136,22 @@ class Study:
         return lost / sent if sent > 0 else math.nan
 
 
-def point(n: int, gains: str, **keys: Any) -> dict[str, Any]:
-    """A grid point: n = m, a gain setting, and the given keys (dots as in the sweep files,
-    passed with '__' for '.': network__loss=0.3)."""
-    return {**size_point(n), **gains_point(gains), **{k.replace("__", "."): v for k, v in keys.items()}}
+def point(n: int, **keys: Any) -> dict[str, Any]:
+    """A grid point: n = m and the given keys (dots as in the sweep files, passed with '__' for
+    '.': network__loss=0.3)."""
+    return {**size_point(n), **{k.replace("__", "."): v for k, v in keys.items()}}
+
+
+def identical_groups(study: Study) -> list[list[tuple[str, ConfigResult]]]:
+    """Configurations (across every set) whose per-trial observations are the same bit for bit,
+    found by their values, not by their names: groups of two or more, largest first."""
+    groups: dict[bytes, list[tuple[str, ConfigResult]]] = {}
+    for name, s in study.sets.items():
+        for c in s.configs:
+            if c.observation.size:
+                key = np.ascontiguousarray(c.observation, dtype=np.float64).tobytes()
+                groups.setdefault(key, []).append((name, c))
+    return sorted((g for g in groups.values() if len(g) > 1), key=len, reverse=True)
 
 
 def load_study(out: Path) -> Study:
@@ -108,7 +161,8 @@ def load_study(out: Path) -> Study:
     sets: dict[str, SetResults] = {}
     estimates: dict[str, dict[str, dict[str, Any]]] = {}
     if out.is_dir():
-        for folder in sorted(p for p in out.iterdir() if p.is_dir() and p.name.startswith("study-")):
+        for folder in sorted(p for p in out.iterdir() if p.is_dir() and (p.name.startswith("study-")
+                                                                          or p.name in SOURCES)):
             result = load_set(folder)
             if result is None:
                 continue

@@ -13,78 +13,104 @@ import pytest
 from cli.study import main
 from experiments.report import ConfigResult, SetResults
 from experiments.study.crosscheck import POINTS
-from experiments.study.findings import loss_findings, significant
-from experiments.study.results import Study, load_study, point
-from experiments.study.sets import GAINS, LOSSES, load_study_sweeps
+from experiments.study.findings import duplicate_lines, loss_findings, significant, tolerance
+from experiments.study.results import Study, identical_groups, load_study, point
+from experiments.study.sets import BURST_LOSSES, LATENCIES, LOSSES, MAP_LOSSES, load_study_sweeps
 from experiments.study.wall import measured_model, run_wall
 from world.config import Scenario
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def test_the_study_sets_cover_the_grid_with_paired_seeds():
+def test_the_study_sets_choose_on_seed_2009_and_report_on_2010():
     sweeps = {s.name: s for s in load_study_sweeps()}
-    assert set(sweeps) == {"study-loss", "study-burst", "study-latency-n6", "study-latency-n12",
-                           "study-radio", "study-checks"}
-    assert {s.seed for s in sweeps.values()} == {2009} and {s.trials for s in sweeps.values()} == {100}
-    loss = sweeps["study-loss"]
-    assert loss.strategies == ("ldrt", "apf", "sn", "acmommt") and loss.estimates
-    assert len(loss.configurations) == 2 * len(LOSSES) * (2 * 3 + 1)  # A-CMOMMT at one gain setting
-    for name in ("study-burst", "study-latency-n6", "study-latency-n12", "study-radio"):
-        assert "acmommt" in sweeps[name].strategies  # the fourth strategy everywhere LDRT is
-    assert sorted({c.scenario.network.loss for c in loss.configurations}) == list(LOSSES)
+    assert {"study-lossmap", "study-lossbest", "study-loss", "study-loss-acmommt", "study-loss-untuned",
+            "study-burst", "study-latency-n6", "study-latency-n12", "study-radio", "acmommt-map"} <= set(sweeps)
+    for name, s in sweeps.items():
+        if s.tune is not None:  # held out: tuned on a seed-2009 source, run on 2010 with 100 trials
+            assert s.seed == 2010 and s.trials == 100 and sweeps[s.tune.source].seed == 2009, name
+        if "acmommt" in s.strategies and name not in ("study-loss-untuned", "acmommt-map"):
+            assert s.tune is not None and s.tune.keys == ["dr1", "dr2"], name  # its tuned ranges
+    lossmap = sweeps["study-lossmap"]
+    cells = {(c.scenario.alpha, c.scenario.beta) for c in lossmap.configurations}
+    # both strategies' best cells of the gains map, the paper-levels cell, the default gains
+    assert {(0.2, 1.0), (1.0, 0.5), (0.1, 1.0), (0.2, 0.1)} <= cells and len(cells) == 20
+    assert sorted({c.scenario.network.loss for c in lossmap.configurations}) == list(MAP_LOSSES)
+    assert sweeps["study-lossbest"].tune.per == ["network.loss"]
+    assert sweeps["study-loss"].tune.where == {"network.loss": 0.0}
     n6 = sweeps["study-latency-n6"]
-    assert {(c.scenario.memory, c.scenario.extrapolate) for c in n6.configurations} == {
-        (0, False), (1, False), (1, True), (3, False), (3, True), (10, False), (10, True)}
-    assert {c.scenario.network.jitter for c in n6.configurations} == {c.scenario.network.latency
-                                                                     for c in n6.configurations}
+    assert {c.scenario.network.jitter for c in n6.configurations} == {0.1}  # not tied to L
+    assert sorted({c.scenario.network.latency for c in n6.configurations}) == list(LATENCIES)
     for c in sweeps["study-burst"].configurations:  # bursts at the stated mean losses
         b = c.scenario.network.burst
         mean = b.p_good_to_bad / (b.p_good_to_bad + b.p_bad_to_good)
-        assert min(abs(mean - p) for p in LOSSES) < 1e-6 and round(1 / b.p_bad_to_good) in (3, 20)
+        assert min(abs(mean - p) for p in BURST_LOSSES) < 1e-6 and round(1 / b.p_bad_to_good) in (3, 20)
 
 
-def _config(strategy, p, values, gains="tuned"):
-    return ConfigResult(id=f"{strategy}{p}{gains}", strategy=strategy,
-                        point={**point(6, gains), "network.loss": p}, scenario={},
-                        observation=np.asarray(values, dtype=float), coverage=np.zeros(len(values)),
-                        seconds=0.0)
+def _config(strategy, values, **point_keys):
+    values = np.asarray(values, dtype=float)
+    return ConfigResult(id=f"{strategy}{sorted(point_keys.items())}", strategy=strategy,
+                        point={"robots": 6, "targets": 6, **point_keys}, scenario={"alpha": 0.2, "beta": 1.0},
+                        observation=values, coverage=np.zeros(len(values)), seconds=0.0)
 
 
-def test_the_survival_rule_on_hand_made_results():
+def _set(name, axes, configs):
+    return SetResults(name, "t", axes, len(configs), configs, Path("."))
+
+
+def test_the_tolerance_verdicts_are_the_equivalence_classes_as_written():
     rng = np.random.default_rng(1)
     base = rng.normal(70, 5, 100)
-    configs = []
-    for p in LOSSES:  # LDRT 3 pp ahead up to p = 0.2, then level, at every trial
-        lead = 3.0 if p <= 0.2 else 0.0
-        noise = rng.normal(0, 0.5, 100)
-        configs += [_config("ldrt", p, base + lead + noise), _config("apf", p, base)]
-    sets = {"study-loss": SetResults("study-loss", "t", [["robots", "targets"], ["alpha", "beta"],
-                                                         ["network.loss"]], len(configs), configs, Path("."))}
-    _, survives = loss_findings(Study(out=Path("."), sets=sets, estimates={}))
-    assert survives[6] == "0.2"
+    shift = {0.0: 0.0, 0.05: 0.1, 0.1: -0.3, 0.2: -1.0, 0.3: -4.0, 0.5: -6.0, 0.7: -8.0, 0.9: -9.0, 1.0: -30.0}
+    configs = [_config("ldrt", base + shift[p] + rng.normal(0, 0.5, 100), **{"network.loss": p}) for p in LOSSES]
+    wide = rng.normal(0, 12, 100)  # a strategy too noisy to tell: every verdict inconclusive
+    configs += [_config("apf", base + (wide if p else 0.0), **{"network.loss": p}) for p in LOSSES]
+    study = Study(out=Path("."), sets={"study-loss": _set("study-loss", [["robots", "targets"], ["network.loss"]],
+                                                          configs)}, estimates={})
+    t = tolerance(study, "study-loss", "ldrt", 6)
+    assert t["tolerated"] == 0.2 and t["first_different"] == 0.3  # -1 pp is inside +-2 pp: equivalent
+    assert t["verdicts"] == ["equivalent"] * 3 + ["different"] * 5
+    noisy = tolerance(study, "study-loss", "apf", 6)
+    assert noisy["tolerated"] == 0.0 and noisy["verdicts"].count("inconclusive") == len(noisy["verdicts"])
+    lines, _ = loss_findings(study)
+    assert "LDRT at tuned (0.2, 1): tolerates loss up to p = 0.2 (+-2 pp; 3 equivalent, 5 different, 0 " \
+           "inconclusive of the p > 0), different from p = 0.3" in lines[0]
+    assert "8 inconclusive" in lines[0] and "never" in lines[0]  # not read as "the same"
     assert significant(1.0, 0.5) == 1 and significant(-1.0, 0.5) == -1 and significant(0.2, 0.5) == 0
     assert significant(math.nan, 1.0) == 0
 
 
-def test_a_gainless_strategy_is_counted_once_and_shown_under_both_gains():
+def test_bit_identical_configurations_are_found_by_their_values_not_their_names():
+    rng = np.random.default_rng(2)
+    deaf = rng.normal(40, 5, 50)
+    heard = deaf + rng.normal(20, 1, 50)
+    a = [_config("ldrt", deaf, **{"network.loss": 1.0}), _config("ldrt", heard, **{"network.loss": 0.0})]
+    b = [_config("ldrt", deaf.copy(), **{"network.latency": 0.5, "memory": 0}),  # the cliff: loss 1 again
+         _config("ldrt", deaf + 1e-12, **{"network.latency": 0.25, "memory": 0}),  # close is not the same
+         _config("ldrt", heard.copy(), **{"network.latency": 0.1, "memory": 0})]
+    study = Study(out=Path("."), estimates={}, sets={
+        "study-loss": _set("study-loss", [["robots", "targets"], ["network.loss"]], a),
+        "study-latency-n6": _set("study-latency-n6", [["network.latency"], ["memory"]], b)})
+    groups = identical_groups(study)
+    assert [sorted(c.point.get("network.loss", c.point.get("network.latency")) for _, c in g) for g in groups] == [
+        [0.5, 1.0], [0.0, 0.1]]
+    assert study.identical(("study-loss", "ldrt", point(6, network__loss=1.0)),
+                           ("study-latency-n6", "ldrt", point(6, network__latency=0.5, memory=0)))
+    assert "5 configurations, 3 distinct by their per-trial values; 2 groups" in duplicate_lines(study)[0]
+
+
+def test_a_cmommt_is_read_from_the_twin_set_at_its_tuned_ranges():
     runs = np.full(100, 60.0)
-    configs = [_config("acmommt", 0.0, runs, "default"), _config("ldrt", 0.0, runs, "tuned")]
-    sets = {"study-loss": SetResults("study-loss", "t", [["robots", "targets"], ["alpha", "beta"],
-                                                         ["network.loss"]], len(configs), configs, Path("."))}
-    study = Study(out=Path("."), sets=sets, estimates={})
-    assert study.strategies("study-loss", gains="default") == ["acmommt", "ldrt"]
-    assert study.strategies("study-loss", gains="tuned") == ["ldrt"]
-    assert study.strategies("study-loss") == ["acmommt", "ldrt"]  # tables and figures show it
-    at_tuned = study.config("study-loss", "acmommt", point(6, "tuned", network__loss=0.0))
-    assert at_tuned is configs[0]  # the default-gains runs, the only ones it has
-    assert study.config("study-loss", "ldrt", point(6, "default", network__loss=0.0)) is None
-
-
-def test_the_study_runs_a_cmommt_at_one_gain_setting_only():
-    for sweep in load_study_sweeps():
-        gains = {(c.scenario.alpha, c.scenario.beta) for c in sweep.configurations if c.strategy == "acmommt"}
-        assert gains in (set(), {GAINS["default"]}), sweep.name
+    acm = ConfigResult(id="a", strategy="acmommt", point={"robots": 6, "targets": 6, "network.loss": 0.0},
+                       scenario={"dr1": 5.0, "dr2": 15.0}, observation=runs, coverage=runs, seconds=0.0)
+    axes = [["robots", "targets"], ["network.loss"]]
+    study = Study(out=Path("."), estimates={}, sets={
+        "study-loss": _set("study-loss", axes, [_config("ldrt", runs, **{"network.loss": 0.0})]),
+        "study-loss-acmommt": _set("study-loss-acmommt", axes, [acm])})
+    assert study.strategies("study-loss") == ["ldrt", "acmommt"]
+    assert study.config("study-loss", "acmommt", point(6, network__loss=0.0)) is acm
+    assert study.gains("study-loss", "acmommt", point(6, network__loss=0.0)) == "(dr1, dr2) = (5.0, 15.0)"
+    assert study.gains("study-loss", "ldrt", point(6, network__loss=0.0)) == "(0.2, 1)"
 
 
 @pytest.mark.slow
@@ -153,3 +179,58 @@ def test_one_wall_clock_run_measures_delays_and_feeds_the_model(tmp_path, monkey
     (again,) = run_wall(tmp_path, robots=(4,), layouts=("one-process",), scales=(100,), log=lines.append)
     assert again["name"] == run["name"] and again["observation_real"] == run["observation_real"]
     assert len(lines) == 1
+
+
+TINY = """\
+name = "study-tiny"
+strategies = ["ldrt", "apf"]
+trials = 2
+seed = 2010
+coverage = false
+
+[base]
+duration = 20.0
+robots = 3
+targets = 3
+
+[[axis]]
+network.loss = [0.0, 0.5]
+"""
+
+
+def _tiny_study(tmp_path, monkeypatch):
+    import experiments.study.sets as sets
+
+    sweep = tmp_path / "study-tiny.toml"
+    sweep.write_text(TINY)
+    monkeypatch.setattr(sets, "study_sweep_files", lambda: [sweep])
+
+
+@pytest.mark.timeout(300)
+def test_study_out_writes_everything_inside_out_and_quick_says_smoke_run(tmp_path, monkeypatch):
+    _tiny_study(tmp_path, monkeypatch)
+    here = tmp_path / "cwd"  # where the committed STUDY.md and figures/ would be
+    here.mkdir()
+    monkeypatch.chdir(here)
+    out = tmp_path / "scratch"
+    assert main(["--out", str(out), "--no-crosscheck", "--no-progress", "--jobs", "1"]) == 0
+    assert list(here.iterdir()) == []  # nothing beside the results: no STUDY.md, no figures/
+    text = (out / "STUDY.md").read_text()
+    assert "SMOKE RUN" not in text and (out / "study-tiny" / "summary.json").exists()
+    assert main(["--quick", "--out", str(tmp_path / "quick"), "--no-crosscheck", "--no-progress", "--jobs", "1"]) == 0
+    quick = (tmp_path / "quick" / "STUDY.md").read_text()
+    assert quick.splitlines()[0].endswith("(SMOKE RUN, 5 trials: no finding)")
+    assert "**A smoke run** (5 trials per configuration)" in quick
+    assert "none s" not in quick and "p = none" not in quick
+    assert list(here.iterdir()) == []
+
+
+@pytest.mark.parametrize("where, says", [("/proc/x", "--out /proc/x: cannot write there"), ("FILE", "is a file")])
+def test_study_out_that_cannot_take_results_is_one_line_and_exit_2(tmp_path, capsys, where, says):
+    if where == "FILE":
+        where = str(tmp_path / "a-file")
+        (tmp_path / "a-file").write_text("x")
+        says = f"--out {where} is a file, not a folder"
+    assert main(["--out", where, "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("launch.py study: error: ") and says in err, err
