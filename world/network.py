@@ -7,7 +7,8 @@ delivery at a time, as messages arrive) get the same outcome for the same messag
 
 Semantics, per tick ``t`` and ordered pair of robots (i, j) with ``|q_i - q_j| <= cr``:
 
-1. i's request reaches j unless lost; it arrives ``latency + jitter * u`` after tick start.
+1. i's request reaches j unless lost; it arrives one message delay (:func:`message_fate`)
+   after tick start.
 2. j answers every request it receives; the response reaches i unless lost, arriving
    one more message delay after the request arrived.
 3. i hears j's response at its decision (``decision_time`` after tick start) iff both
@@ -22,9 +23,11 @@ request i->j uses the state of link (i, j), the response j->i that of link (j, i
 The radio decides who can hear whom. ``disc``: every pair within ``cr`` (the paper's
 communication range), nobody beyond. ``soft``: every pair may, each message received with
 probability :func:`reception_probability` (a logistic in distance, 1/2 at ``cr``), on its own
-draw, before loss applies. A message's delay is ``latency + jitter * u`` plus, when the model
-has a ``delay_table`` (an empirical distribution, e.g. measured on a real network), that
-table's quantile at another draw.
+draw, before loss applies. A message's delay is ``latency + jitter * x`` with x from the
+message's delay draw u ~ U[0, 1): ``delay_model`` "uniform" x = u (so at most latency +
+jitter), "exponential" x = -log(1 - u) ~ Exp(1) (a shifted exponential: minimum latency, mean
+latency + jitter, unbounded), plus, when the model has a ``delay_table`` (an empirical
+distribution, e.g. measured on a real network), that table's quantile at another draw.
 
 A command (the force a robot asks for) misses its tick with probability ``command_loss``:
 the robot then gets zero force that tick, as in the wall clock when a command comes late.
@@ -48,10 +51,13 @@ DISC, SOFT = 0, 1
 DELAY_QUANTILES = 101  # an empirical delay distribution as its 0, 1, ..., 100 % quantiles
 RADIO_CODES = {"disc": DISC, "soft": SOFT}
 
-# Per-tick message counters (ideal engine and broker report the same ones).
+# Per-tick message counters (ideal engine and broker report the same ones). responses_too_old:
+# of the late responses, those heard more than the memory horizon K ticks after they were sent
+# (late_ticks > K), which no robot can use (world.inflight drops them; with K = 0 every late one).
 SENT_REQUESTS, LOST_REQUESTS, LATE_REQUESTS, SENT_RESPONSES, LOST_RESPONSES, LATE_RESPONSES = range(6)
+TOO_OLD_RESPONSES = 6
 COUNTER_NAMES = ("requests_in_range", "requests_lost", "requests_late",
-                 "responses_sent", "responses_lost", "responses_late")
+                 "responses_sent", "responses_lost", "responses_late", "responses_too_old")
 
 
 class NetworkParams(NamedTuple):
@@ -66,6 +72,7 @@ class NetworkParams(NamedTuple):
     loss_bad: float
     latency: float
     jitter: float
+    exponential: bool  # delay_model "exponential" (else "uniform")
     decision_time: float
     perfect: bool  # nothing can be lost or late: skip the draws
     radio: int  # DISC or SOFT
@@ -74,6 +81,7 @@ class NetworkParams(NamedTuple):
     # inside this tuple would cost a reference count at every use in the compiled loops
     command_loss: float
     dt: float  # the tick, for late arrivals
+    horizon: int  # the memory K (Scenario.memory): a late response heard later is too old
 
 
 def network_params(scenario) -> NetworkParams:
@@ -90,6 +98,7 @@ def network_params(scenario) -> NetworkParams:
         loss_bad=float(burst.loss_bad) if burst else 0.0,
         latency=float(net.latency),
         jitter=float(net.jitter),
+        exponential=net.delay_model == "exponential",
         decision_time=float(net.decision_time),
         perfect=net.is_perfect,
         radio=RADIO_CODES[net.radio],
@@ -97,6 +106,7 @@ def network_params(scenario) -> NetworkParams:
         has_delay_table=bool(net.delay_table),
         command_loss=float(net.command_loss),
         dt=float(scenario.dt),
+        horizon=int(scenario.memory),
     )
 
 
@@ -138,8 +148,17 @@ def message_fate(link_bad, key, tick, sender, receiver, kind, p):
     delay = p.latency
     if p.jitter > 0.0:
         delay_kind = REQUEST_DELAY if kind == REQUEST else RESPONSE_DELAY
-        delay += p.jitter * draw(key, tick, sender, receiver, delay_kind)
+        delay += p.jitter * jitter_shape(draw(key, tick, sender, receiver, delay_kind), p)
     return delivered, delay
+
+
+@njit(cache=True, inline="always")
+def jitter_shape(u, p) -> float:
+    """The delay beyond ``latency``, in units of ``jitter``, from the message's draw u ~ U[0, 1):
+    u itself ("uniform") or the Exp(1) quantile -log(1 - u) ("exponential", by inversion)."""
+    if p.exponential:
+        return -math.log1p(-u)
+    return u
 
 
 def delay_table(scenario) -> np.ndarray:
@@ -259,8 +278,9 @@ def request_fate(pos, link_bad, key, tick, i, j, p, table, counters) -> float:
 @njit(cache=True, inline="always")
 def response_fate(pos, link_bad, key, tick, j, i, request_delay, p, table, counters) -> float:
     """Robot j's response to robot i's request that arrived ``request_delay`` s after the tick
-    start (steps 2-3 above), counted (sent; lost, or late if after i's decision point): its
-    arrival at i in seconds after the tick start, inf if lost."""
+    start (steps 2-3 above), counted (sent; lost, or late if after i's decision point, and too
+    old too if heard more than K ticks after it was sent): its arrival at i in seconds after the
+    tick start, inf if lost."""
     counters[SENT_RESPONSES] += 1
     delivered, delay = link_fate(pos, link_bad, key, tick, j, i, RESPONSE, p)
     if not delivered:
@@ -271,6 +291,8 @@ def response_fate(pos, link_bad, key, tick, j, i, request_delay, p, table, count
     arrival = request_delay + delay
     if arrival > p.decision_time:
         counters[LATE_RESPONSES] += 1
+        if late_ticks(arrival, p) > p.horizon:  # world.inflight.hold_late's test
+            counters[TOO_OLD_RESPONSES] += 1
     return arrival
 
 
@@ -280,7 +302,7 @@ def known_neighbours(pos, bad, key, tick, p, table, known, arrival, counters) ->
 
     pos: float[n, 2]; bad: link states after advance_links; table: delay_table(); known: bool[n, n] output;
     arrival: float[n, n] output, seconds after tick start at which j's response reached i
-    (on time or late; inf if none did); counters: int64[6] incremented (see COUNTER_NAMES).
+    (on time or late; inf if none did); counters: int64[len(COUNTER_NAMES)] incremented.
     """
     n = pos.shape[0]
     for i in range(n):
