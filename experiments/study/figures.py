@@ -157,7 +157,7 @@ def burst_curves(study: Study, path: Path) -> Path:
     return _write(fig, path)
 
 
-SHARE_COLOURS = {"on time": "tab:green", "late within memory": "tab:olive", "too old": "tab:orange",
+SHARE_COLOURS = {"on_time": "tab:green", "late_within_memory": "tab:olive", "too_old": "tab:orange",
                  "lost": "tab:grey"}
 
 
@@ -176,7 +176,7 @@ def latency_curves(study: Study, path: Path, n: int) -> Path:
             _band(ax, range(len(LATENCIES)), values, f"C{k}", F._label(m), styles[k % len(styles)])
         ax.set_xticks(range(len(LATENCIES)), [f"{L:g}" for L in LATENCIES], fontsize=7)  # grid points, evenly
         _label(ax, f"{name(strategy)} {study.gains(set_name, strategy, point(n, network__latency=0.0))}",
-               "latency L (s), + jitter 0.1 s", "average observation (%)")
+               "latency L (s), + 0.1 s x Exp(1) (L = 0: none)", "average observation (%)")
     ax = axes[0][-1]
     shown = next((m for m in memories if m["memory"] == 1), memories[0] if memories else None)
     if shown is not None and strategies:
@@ -185,7 +185,7 @@ def latency_curves(study: Study, path: Path, n: int) -> Path:
         xs = np.arange(len(LATENCIES))
         for key, colour in SHARE_COLOURS.items():
             heights = np.nan_to_num(np.array([100 * s[key] for s in shares]))
-            ax.bar(xs, heights, 0.8, bottom=bottom, color=colour, label=key)
+            ax.bar(xs, heights, 0.8, bottom=bottom, color=colour, label=key.replace("_", " "))
             bottom += heights
         ax.set_xticks(xs, [f"{L:g}" for L in LATENCIES], fontsize=7)
         _label(ax, f"responses asked for, {name(strategies[0])} {F._label(shown)}", "latency L (s)", "share (%)")

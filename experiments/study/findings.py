@@ -360,7 +360,7 @@ def latency_findings(study: Study) -> tuple[list[str], dict[int, dict[str, Any]]
                     continue
                 if deaf is not None and np.array_equal(values, deaf):
                     cliff.append(L)
-                share = study.shares(name, strategy, at)["on time"]
+                share = study.shares(name, strategy, at)["on_time"]
                 if not math.isnan(share) and 0.0 < share < 1.0:
                     partial.append(f"{L:g} s: {100 * share:.0f} %")
             recovers, verdicts = {}, []
@@ -456,10 +456,9 @@ def _too_old_lines(study: Study) -> list[str]:
                 continue
             for strategy in study.strategies(name, moving=True)[:1]:
                 shares = study.shares(name, strategy, point(n, network__latency=0.5, **m))
-                if not math.isnan(shares["on time"]):
+                if not math.isnan(shares["on_time"]):
                     lines.append(f"- n = m = {n}, K = 1 at L = 0.5 s ({strategy_label(strategy)}): "
-                                 + ", ".join(f"{k} {'not measured' if math.isnan(v) else f'{100 * v:.1f} %'}"
-                                             for k, v in shares.items())
+                                 + ", ".join(f"{k.replace('_', ' ')} {100 * v:.1f} %" for k, v in shares.items())
                                  + " of the responses asked for: K = 1 uses the late responses one tick old, "
                                    "never those two or more ticks old.")
     return lines
@@ -657,7 +656,7 @@ def in_short(study: Study, smoke: bool = False) -> list[str]:
                 k3 = [L for key, got in v["recovers"].items() if key.startswith("K=3") for L in got]
                 parts.append(f"{strategy_label(s)} n={n}: cliff from {_seconds(v['cliff'][:1])}, "
                              f"K=3 recovers L = {_seconds(sorted(set(k3)))}")
-        lines.append("- **Latency** (L + jitter 0.1 s per message): with memory 0 every latency from the cliff on "
+        lines.append("- **Latency** (L + 0.1 s x Exp(1) per message): with memory 0 every latency from the cliff on "
                      "observes, trial by trial, what loss 1 observes; " + "; ".join(parts) + ".")
     acm = acmommt_lines(study)
     if acm:

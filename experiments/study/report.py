@@ -209,8 +209,11 @@ def render(study: Study, figures: dict[str, Path], report: Path, command: str, e
         "- **Loss**: independent with probability p per request and per response; or bursty, a "
         "Gilbert-Elliott chain per directed link (good: nothing lost; bad: all lost), one step per "
         "tick, started in its stationary state, with mean bad spells of 3 and 20 messages.",
-        "- **Latency**: each message takes L plus a jitter of 0.1 s whatever L (network.jitter; the "
-        "grid is dense at 0-0.25 s, where the round trip crosses the decision point); a response that "
+        "- **Latency**: each message takes L + 0.1 s x Exp(1) (`network.delay_model = \"exponential\"`, "
+        "`network.jitter = 0.1`, so `launch.py --latency L --jitter 0.1 --delay-model exponential`): a shifted "
+        "exponential whose spread is the same at every L (median extra delay 0.07 s); L = 0 is the perfect "
+        "network (no jitter). The grid is dense at 0-0.25 s, where the round trip 2 L + two jitters crosses "
+        "the decision point, then 0.5, 1, 2 s; a response that "
         "misses the decision point is *late* and reaches the robot at the first decision point after it "
         "arrives, where memory K uses it if it is at most K ticks old (older: *too old*, never used).",
         "- **Memory** (swarm/memory.py): a robot keeps each neighbour's last report (position, "

@@ -15,6 +15,8 @@ from experiments.report import ConfigResult, SetResults, load_set
 from experiments.report.rules import paired
 from experiments.study.sets import GAINLESS_STRATEGIES, STATIC_STRATEGIES, size_point
 from metrics.stats import Equivalence, equivalence, mean_ci95
+from world.delivery import SHARE_NAMES, delivery_shares
+from world.network import COUNTER_NAMES
 
 CROSSCHECK_FILE = "crosscheck.json"
 WALL_FOLDER = "study-wall"
@@ -85,20 +87,15 @@ class Study:
         return va is not None and vb is not None and np.array_equal(va, vb)
 
     def shares(self, set_name: str, strategy: str, point: dict[str, Any]) -> dict[str, float]:
-        """Delivery shares of the responses robots asked for (means over trials): on time, late
-        but within memory, too old (late beyond memory: never used), lost; NaN if not measured."""
-        get = {k: self.estimate(set_name, strategy, point, k)[0]
-               for k in ("requests_in_range", "requests_lost", "responses_lost", "responses_late",
-                         "responses_too_old")}
-        asked = get["requests_in_range"]
-        if not asked > 0:
-            return dict.fromkeys(("on time", "late within memory", "too old", "lost"), math.nan)
-        too_old = get["responses_too_old"]  # NaN: an engine without that counter
-        lost = get["requests_lost"] + get["responses_lost"]
-        late = get["responses_late"]
-        return {"on time": (asked - lost - late) / asked,
-                "late within memory": (late - (0.0 if math.isnan(too_old) else too_old)) / asked,
-                "too old": too_old / asked, "lost": lost / asked}
+        """Delivery shares of the responses robots asked for over the configuration's trials
+        (world.delivery: on time, late within memory, too old, lost, unanswered); NaN if not
+        measured (an engine without the too-old counter, or no results)."""
+        c = self.config(set_name, strategy, point)
+        means = {k: self.estimate(set_name, strategy, point, k)[0] for k in COUNTER_NAMES}
+        if c is None or any(math.isnan(v) for v in means.values()):
+            return dict.fromkeys(SHARE_NAMES, math.nan)
+        trials = len(c.observation)  # counter totals from their means: the shares of all trials
+        return delivery_shares({k: round(v * trials) for k, v in means.items()})
 
     def observation(self, set_name: str, strategy: str, point: dict[str, Any]) -> np.ndarray | None:
         """Per-trial observation (percent) of one configuration."""
