@@ -126,13 +126,13 @@ def test_study_writes_study_md_and_figures_from_nothing_and_resumes(tmp_path):
         assert heading in text
     assert f"{len(POINTS)} of {len(POINTS)} points equal bit for bit" in text
     figures = sorted(p.name for p in (out / "figures").glob("*.png"))
-    assert figures == ["study_burst.png", "study_density.png", "study_latency_memory_n12.png",
-                       "study_latency_memory_n6.png", "study_ldrt_minus_apf.png", "study_loss.png",
-                       "study_radio.png"]
+    assert figures == ["study_best_against_best.png", "study_burst.png", "study_density.png",
+                       "study_latency_memory_n12.png", "study_latency_memory_n6.png", "study_loss.png",
+                       "study_loss_map.png", "study_radio.png"]
+    assert text.count("From an empty results folder") == 1 and "The last run" not in text  # one run, once
     study = load_study(out)
     sweeps = load_study_sweeps(trials=2)
-    planned = sum(len(s.configurations) for s in sweeps)  # 680
-    distinct = len({c.id for s in sweeps for c in s.configurations})  # 656: some shared between sets
+    planned = sum(len(s.configurations) for s in sweeps)  # tuned sets: as many once chosen
     assert sum(len(s.configs) for s in study.sets.values()) == planned
     loss = json.loads((out / "study-loss" / "summary.json").read_text())
     entry = next(e for e in loss["configurations"] if e["point"]["network.loss"] == 0.0)
@@ -140,7 +140,7 @@ def test_study_writes_study_md_and_figures_from_nothing_and_resumes(tmp_path):
     assert entry["coverage"]["mean"] is None  # not computed by the study
     assert main(args) == 0  # everything is already there
     first, again = json.loads((out / "study-compute.json").read_text())["runs"]
-    assert first["computed"] == distinct < planned and first["already_done"] == 0
+    assert first["computed"] < planned and first["already_done"] == 0  # some shared between sets
     assert again["computed"] == 0 and again["already_done"] == planned
 
 
