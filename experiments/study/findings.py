@@ -19,6 +19,7 @@ from experiments.study.sets import (
     SIZES,
     memory_label,
 )
+from experiments.study.wall_section import WALL_RULE, wall_in_short
 from metrics.stats import DIFFERENT, EQUIVALENT, INCONCLUSIVE, Equivalence, equivalence
 
 RULES = f"""\
@@ -47,8 +48,7 @@ RULES = f"""\
 - **Counted once**: configurations with the same per-trial values bit for bit are the same run
   (found by their values); a comparison of two such is structurally zero (0 +- 0) and is left
   out of every effect and count, reported apart.
-- **Real network**: see its section.
-"""
+""" + WALL_RULE
 
 WORDS = {EQUIVALENT: "equivalent", DIFFERENT: "different", INCONCLUSIVE: "inconclusive"}
 
@@ -545,68 +545,6 @@ def duplicate_lines(study: Study) -> list[str]:
     shown = [f"{len(g)} x ({name(g[0])}; {name(g[1])}{' ...' if len(g) > 2 else ''})" for g in groups[:6]]
     return [f"- {total} configurations, {distinct} distinct by their per-trial values; {len(groups)} groups run "
             f"the same trials bit for bit" + (f", the largest: {'; '.join(shown)}" if shown else "") + "."]
-
-
-# ------------------------------------------------------------------ the real network
-
-def _wall_module():
-    try:
-        from experiments.study import wall_section
-    except ImportError:
-        return None
-    return wall_section
-
-
-def wall_findings(study: Study) -> tuple[list[str], dict[str, str], str]:
-    """Where the real network stops keeping the protocol; whether the model predicts it."""
-    lines, protocol = [], {}
-    discriminating = predicted = 0
-    combos = sorted({(r["robots"], r["layout"]) for r in study.wall})
-    for n, layout in combos:
-        runs = sorted((r for r in study.wall if r["robots"] == n and r["layout"] == layout), key=lambda r: r["scale"])
-        kept = [r["scale"] for r in runs if r["late_responses"] < 0.01 and r["missing_commands"] < 0.01]
-        broken = [r["scale"] for r in runs if r["scale"] not in kept]
-        protocol[f"n = {n}, {layout}"] = f"x{broken[0]}" if broken else f"no scale up to x{runs[-1]['scale']}"
-        verdicts = []
-        for r in runs:
-            real, virtual, model = (np.asarray(r[k]) for k in ("observation_real", "observation_virtual",
-                                                                "observation_model"))
-            if np.array_equal(real, virtual):
-                verdicts.append(f"x{r['scale']}: real = virtual clock exactly")
-                continue
-            if len(real) < 2:
-                verdicts.append(f"x{r['scale']}: 1 trial, real - virtual {real[0] - virtual[0]:+.1f}, real - model "
-                                f"{real[0] - model[0]:+.1f} pp (no CI)")
-                continue
-            vs_virtual = paired(real, virtual)
-            e = equivalence(real - model, MARGIN)
-            if significant(*vs_virtual) != 0:
-                discriminating += 1
-                predicted += e.verdict == EQUIVALENT
-                verdicts.append(f"x{r['scale']}: real - virtual {_d(*vs_virtual)}, real - model {_e(e)}")
-            else:
-                verdicts.append(f"x{r['scale']}: real - virtual {_d(*vs_virtual)} (not significant; "
-                                f"real - model {_e(e)})")
-        scales = [f"x{k:g}" for k in kept]
-        lines.append(f"- n = m = {n}, {layout}: fewer than 1 % late responses and missing commands at time scales "
-                     f"{', '.join(scales) or 'none'}; the first scale with more is {protocol[f'n = {n}, {layout}']}. "
-                     f"{'; '.join(verdicts)}.")
-    return lines, protocol, f"{predicted} of {discriminating}"
-
-
-def wall_in_short(study: Study) -> list[str]:
-    """The real network's bullet of "In short" (wall-19's module when it is there)."""
-    module = _wall_module()
-    if module is not None:
-        return module.wall_in_short(study)
-    _, protocol, predicted = wall_findings(study)
-    if not protocol:
-        return []
-    return ["- **Real network.** More than 1 % late responses or missing commands first at time scale "
-            + "; ".join(f"{v} ({k})" for k, v in protocol.items())
-            + f". Where the real run differs significantly from the virtual clock, the model fed with the measured "
-              f"delays and command losses (calibrated on the same run) is equivalent to it within +-{MARGIN:g} pp "
-              f"in {predicted} runs: not a test out of sample."]
 
 
 # ------------------------------------------------------------------ In short
