@@ -566,9 +566,12 @@ def in_short(study: Study, smoke: bool = False) -> list[str]:
                          + (f" (kept to 0.9 at {kept})" if kept else "")
                          + f"; APF leads at {len(m['apf'])}; loss 0.5 moves LDRT - APF toward APF at "
                          f"{m['toward_apf']} cells and toward LDRT at {m['toward_ldrt']}")
+        everywhere = all(m["toward_apf"] == m["cells"] for m in maps.values())
         lines.append("- **Loss, over a band of the gains map** (20 cells, 50 trials, seed 2009): " + "; ".join(parts)
-                     + ". Where LDRT's lead ends depends on the gains; the direction loss pushes the comparison is "
-                       "what holds across the map.")
+                     + ". Where LDRT's lead ends depends on the gains; "
+                     + ("that loss moves the comparison toward APF holds at every cell of the band."
+                        if everywhere else "that loss moves the comparison toward APF is the common case, not a "
+                        "rule of the band (the counts above; where loss helps a strategy: Findings)."))
     _, best = lossbest_findings(study)
     if best:
         def where(sign):
