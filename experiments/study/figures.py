@@ -98,7 +98,7 @@ def loss_map(study: Study, path: Path) -> Path:
             who = {1: "LDRT", -1: "APF", 0: "tie"}[lead]
             labels[i][j] = f"{d[0]:+.1f}\n{who}" + ("" if lead == 0 else " kept" if lost is None else f" to <{lost:g}")
         _diverging(axes[0][c], matrix, labels, [f"{a:g}" for a in alphas], [f"{b:g}" for b in betas],
-                   f"n = m = {n}: LDRT - APF at p = 0 (pp; blue: LDRT ahead) and the loss where the lead ends",
+                   f"n = m = {n}: LDRT - APF at p = 0 (pp, blue: LDRT ahead); where the lead ends",
                    "beta", "alpha")
     fig.tight_layout()
     return _write(fig, path)
@@ -153,7 +153,7 @@ def burst_curves(study: Study, path: Path) -> Path:
         ax.axhline(0.0, color="black", lw=0.8)
         for bound in (-MARGIN, MARGIN):
             ax.axhline(bound, color="grey", lw=0.6, ls=":")
-        _label(ax, f"n = m = {n}: bursty - independent, same loss per link and tick (dotted: +-{MARGIN:g} pp)",
+        _label(ax, f"n = m = {n}: bursty - independent at the same loss (dotted: +-{MARGIN:g} pp)",
                "measured loss per link and tick", "observation difference (pp)")
     fig.tight_layout()
     return _write(fig, path)
