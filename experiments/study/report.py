@@ -166,7 +166,8 @@ def render(study: Study, figures: dict[str, Path], report: Path, command: str, e
         "`network.jitter = 0.1`, so `launch.py --latency L --jitter 0.1 --delay-model exponential`): a shifted "
         "exponential whose spread is the same at every L (median extra delay 0.07 s); L = 0 is the perfect "
         "network (no jitter). The grid is dense at 0-0.25 s, where the round trip 2 L + two jitters crosses "
-        "the decision point, then 0.5, 1, 2 s; a response that "
+        "the decision point, then 0.5, 1, 2 s (the grid of before, L + U[0, L), is not run: its spread grew with "
+        "L, L = 0.1 was the perfect network again and no point had partial delivery); a response that "
         "misses the decision point is *late* and reaches the robot at the first decision point after it "
         "arrives, where memory K uses it if it is at most K ticks old (older: *too old*, never used).",
         "- **Memory** (swarm/memory.py): a robot keeps each neighbour's last report (position, "
