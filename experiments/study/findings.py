@@ -575,10 +575,10 @@ def in_short(study: Study, smoke: bool = False) -> list[str]:
     _, best = lossbest_findings(study)
     if best:
         def where(sign):
-            return " and ".join(f"{_list([p for p, s in v if s == sign])} (n = m = {n})"
-                                for n, v in sorted(best.items()))
+            return " and ".join((f"p = {_list(ps)}" if ps else "no loss level") + f" (n = m = {n})"
+                                for n, v in sorted(best.items()) for ps in [[p for p, s in v if s == sign]])
         lines.append("- **Best against best at every loss** (each strategy's cell chosen on the map at that loss, "
-                     f"judged on seed 2010): LDRT - APF significantly above 0 at p = {where(1)}, below 0 at p = "
+                     f"judged on seed 2010): LDRT - APF significantly above 0 at {where(1)}; below 0 at "
                      f"{where(-1)}.")
     _, tol = loss_findings(study)
     if tol:
