@@ -387,6 +387,7 @@ def latency_findings(study: Study) -> tuple[list[str], dict[int, dict[str, Any]]
                 + "; ".join(f"{k}: {_seconds(v)}" for k, v in recovers.items())
                 + f" ({_counts(verdicts)} of the (L, K) points where memory 0 is below the perfect network).")
         lines += _extrapolation_lines(study, n, name, memories)
+        lines += _forget_lines(study, n, name, memories)
         lines += _memory_alone_lines(study, n, name, memories)
     lines += _too_old_lines(study)
     return lines, summary
@@ -422,6 +423,32 @@ def _extrapolation_lines(study: Study, n: int, name: str, memories: list[dict[st
                              f"(extrapolated - not, pp): {'; '.join(curve)}"
                              + (f"; the same run at L = {_seconds(zeros)} (nothing remembered to extrapolate: "
                                 "left out)" if zeros else "") + ".")
+    return lines
+
+
+def _forget_lines(study: Study, n: int, name: str, memories: list[dict[str, Any]]) -> list[str]:
+    """The two forgetting rules against each other at every latency: forget_unanswered - keep."""
+    lines = []
+    for m in memories:
+        if not m.get("forget_unanswered"):
+            continue
+        kept = {**m, "forget_unanswered": False}
+        if kept not in memories:
+            continue
+        for strategy in study.strategies(name, moving=True):
+            curve, verdicts = [], []
+            for L in LATENCIES:
+                a = (name, strategy, point(n, network__latency=L, **m))
+                b = (name, strategy, point(n, network__latency=L, **kept))
+                if study.observation(*a) is None or study.observation(*b) is None or study.identical(a, b):
+                    continue
+                e = study.equivalent(a, b)
+                verdicts.append(e.verdict)
+                curve.append(f"L={L:g}: {e.mean:+.1f} ± {e.half95:.1f}")
+            if curve:
+                lines.append(f"- n = m = {n}, {strategy_label(strategy)}, forgetting unanswered neighbours at "
+                             f"{_label(kept)} ({_label(m)} - {_label(kept)}, pp; {_counts(verdicts)}): "
+                             f"{'; '.join(curve)}.")
     return lines
 
 

@@ -38,7 +38,11 @@ def test_the_study_sets_choose_on_seed_2009_and_report_on_2010():
     assert sweeps["study-lossbest"].tune.per == ["network.loss"]
     assert sweeps["study-loss"].tune.where == {"network.loss": 0.0}
     n6 = sweeps["study-latency-n6"]
-    assert {c.scenario.network.jitter for c in n6.configurations} == {0.1}  # not tied to L
+    # a jitter not tied to L (none at L = 0: the perfect network), exponential, both forgetting rules
+    assert {(c.scenario.network.latency == 0.0, c.scenario.network.jitter) for c in n6.configurations} == {
+        (True, 0.0), (False, 0.1)}
+    assert {c.scenario.network.delay_model for c in n6.configurations} == {"exponential"}
+    assert {c.scenario.forget_unanswered for c in n6.configurations if c.scenario.memory} == {False, True}
     assert sorted({c.scenario.network.latency for c in n6.configurations}) == list(LATENCIES)
     for c in sweeps["study-burst"].configurations:  # bursts at the stated mean losses
         b = c.scenario.network.burst
@@ -176,7 +180,7 @@ def _tiny_study(tmp_path, monkeypatch):
     monkeypatch.setattr(sets, "study_sweep_files", lambda: [sweep])
 
 
-@pytest.mark.timeout(300)
+@pytest.mark.timeout(900)  # the first run after an edit of the engine compiles it
 def test_study_out_writes_everything_inside_out_and_quick_says_smoke_run(tmp_path, monkeypatch):
     _tiny_study(tmp_path, monkeypatch)
     here = tmp_path / "cwd"  # where the committed STUDY.md and figures/ would be
