@@ -69,6 +69,10 @@ class NetworkModel(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     # Empirical delay distribution: quantiles at equally spaced probabilities 0..1 (seconds),
     # added to latency + jitter * u; empty: none. Measured real delays are fed back this way.
     delay_table: tuple[float, ...] = ()
+    # 0: each message draws its own delay_table quantile; g >= 1: one draw per (group, tick),
+    # shared by every message the group's robots send, the robots split into g agent processes
+    # as launch.py splits them (world.network.delay_group_size): correlated delays.
+    delay_groups: int = 0
     command_loss: float = 0.0  # probability that a robot's command misses its tick (zero force)
 
     @property
@@ -128,6 +132,9 @@ class Scenario(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     # the paper's exchange); `extrapolate` advances a remembered position by velocity x age.
     memory: int = 0
     extrapolate: bool = False
+    # Disc radio: drop a remembered neighbour believed within cr that did not answer at this
+    # decision point (no ghosts of neighbours that left; docs/decisions.md #26). No effect at memory 0.
+    forget_unanswered: bool = False
 
     @property
     def robot_density(self) -> float:
@@ -239,6 +246,8 @@ def validate(s: Scenario) -> Scenario:
     _check(isinstance(s.memory, int) and not isinstance(s.memory, bool) and 0 <= s.memory <= MAX_MEMORY,
            f"memory must be an integer number of ticks in [0, {MAX_MEMORY}], got {s.memory!r}")
     _check(isinstance(s.extrapolate, bool), f"extrapolate must be true or false, got {s.extrapolate!r}")
+    _check(isinstance(s.forget_unanswered, bool),
+           f"forget_unanswered must be true or false, got {s.forget_unanswered!r}")
     net = s.network
     _probability("network.loss", net.loss)
     for name in ("latency", "jitter", "decision_time"):
@@ -255,6 +264,11 @@ def validate(s: Scenario) -> Scenario:
     _check(net.delay_model in DELAY_MODELS,
            f"network.delay_model must be one of {', '.join(DELAY_MODELS)}, got {net.delay_model!r}")
     _check(net.radio in RADIOS, f"network.radio must be one of {', '.join(RADIOS)}, got {net.radio!r}")
+    # On the soft radio a neighbour within cr is heard with probability 1/2 to 1: its silence is
+    # not evidence that it has gone (docs/decisions.md #26).
+    _check(not s.forget_unanswered or net.radio == "disc",
+           "forget_unanswered needs network.radio disc (on the soft radio a silent neighbour within "
+           "cr may simply not have been received)")
     _finite("network.radio_width", net.radio_width)
     _check(net.radio_width > 0, f"network.radio_width must be > 0 (metres), got {net.radio_width}")
     table = net.delay_table
@@ -265,6 +279,10 @@ def validate(s: Scenario) -> Scenario:
         _check(value >= 0, f"network.delay_table entries must be >= 0 seconds, got {value}")
     _check(all(a <= b for a, b in zip(table, table[1:], strict=False)),
            "network.delay_table must be non-decreasing (quantiles at probabilities 0..1)")
+    _check(isinstance(net.delay_groups, int) and not isinstance(net.delay_groups, bool)
+           and 0 <= net.delay_groups <= s.robots,
+           f"network.delay_groups must be an integer in [0, robots = {s.robots}] (0: a delay_table "
+           f"draw per message), got {net.delay_groups!r}")
     _probability("network.command_loss", net.command_loss)
     return s
 
