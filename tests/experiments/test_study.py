@@ -208,3 +208,25 @@ def test_study_out_that_cannot_take_results_is_one_line_and_exit_2(tmp_path, cap
     assert main(["--out", where, "--no-progress"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("launch.py study: error: ") and says in err, err
+
+
+def test_the_two_forgetting_rules_are_compared_at_each_latency_and_identical_runs_left_out():
+    from experiments.study.findings import latency_findings
+
+    rng = np.random.default_rng(3)
+    base = rng.normal(80, 4, 100)
+    configs = []
+    for L in (0.0, 0.2):
+        for memory, forget, shift in ((0, False, 0.0), (3, False, -1.0), (3, True, -1.0 if L == 0.2 else 3.0)):
+            values = base + (shift if memory else (0.0 if L == 0.0 else -10.0))
+            if memory and L == 0.2:
+                values = values + 0.0  # K=3 with and without forgetting: the same run at 0.2 s
+            configs.append(_config("ldrt", values, **{"network.latency": L, "memory": memory,
+                                                      "forget_unanswered": forget}))
+    axes = [["network.latency"], ["memory", "forget_unanswered"]]
+    study = Study(out=Path("."), estimates={}, sets={"study-latency-n6": _set("study-latency-n6", axes, configs)})
+    lines, _ = latency_findings(study)
+    forget = next(line for line in lines if "forgetting unanswered neighbours" in line)
+    assert "K=3+f - K=3" in forget and "L=0: +4.0 ± 0.0" in forget and "L=0.2" not in forget  # identical: left out
+    alone = next(line for line in lines if "memory alone on a perfect network" in line)
+    assert "K=3: -1.0 ± 0.0 pp, equivalent" in alone and "K=3+f: +3.0 ± 0.0 pp, different" in alone
