@@ -29,7 +29,7 @@ RULES = f"""\
   difference is *equivalent* when its 90% CI lies inside +-{MARGIN:g} pp (two one-sided tests at
   5 %, TOST), *different* when it is not and its 95% CI excludes 0, *inconclusive* otherwise
   (the trials cannot tell). Inconclusive claims are counted as such, never as "the same".
-- **Seeds**: the loss map (study-lossmap, 50 trials) and A-CMOMMT's map are on seed 2009 and
+- **Seeds**: the loss map (study-lossmap, 30 trials) and A-CMOMMT's map are on seed 2009 and
   only *choose* (the [tune] protocol: each strategy's cell with the highest observation over
   n = m = 6 and 12); every set at "tuned" gains runs on seed 2010 (100 trials), so what it
   reports was not used to choose. "Tuned" means chosen by that protocol, nothing else.
@@ -137,7 +137,7 @@ def lossmap_findings(study: Study) -> tuple[list[str], dict[int, dict[str, Any]]
         apf = {c: p for c, (lead, p) in leads.items() if lead == -1}
 
         def lost(group):
-            return "; ".join(f"{_cell(c)} {'kept to 0.9' if p is None else f'lost at {p:g}'}"
+            return "; ".join(f"{_cell(c)} {f'kept to {MAP_LOSSES[-1]:g}' if p is None else f'lost at {p:g}'}"
                              for c, p in group.items()) or "none"
         shifts = {c: _shift(study, n, c, 0.5) for c in cells}
         toward = [significant(*d) for d in shifts.values()]
@@ -590,11 +590,11 @@ def in_short(study: Study, smoke: bool = False) -> list[str]:
             kept = sum(p is None for p in m["ldrt"].values())
             parts.append(f"n = m = {n}: LDRT leads on the perfect network at {len(m['ldrt'])} of {m['cells']} cells "
                          f"and loses that lead at p = {_list(lost)}"
-                         + (f" (kept to 0.9 at {kept})" if kept else "")
+                         + (f" (kept to {MAP_LOSSES[-1]:g} at {kept})" if kept else "")
                          + f"; APF leads at {len(m['apf'])}; loss 0.5 moves LDRT - APF toward APF at "
                          f"{m['toward_apf']} cells and toward LDRT at {m['toward_ldrt']}")
         everywhere = all(m["toward_apf"] == m["cells"] for m in maps.values())
-        lines.append("- **Loss, over a band of the gains map** (20 cells, 50 trials, seed 2009): " + "; ".join(parts)
+        lines.append("- **Loss, over a band of the gains map** (20 cells, 30 trials, seed 2009): " + "; ".join(parts)
                      + ". Where LDRT's lead ends depends on the gains; "
                      + ("that loss moves the comparison toward APF holds at every cell of the band."
                         if everywhere else "that loss moves the comparison toward APF is the common case, not a "

@@ -151,7 +151,7 @@ def render(study: Study, figures: dict[str, Path], report: Path, command: str, e
         "coordinates, docs/decisions.md, \"A-CMOMMT\"), on the ideal engine (world/engine.py).",
         "- **Gains, chosen and judged apart**: the loss map runs LDRT and APF at 20 cells of the gains map "
         "(alpha 0.05-1 x beta 0.1-2: both strategies' best cells of the gains map, the default gains, the "
-        "paper-levels cell and the band across the sign boundary) under loss, 50 trials on seed 2009. The "
+        "paper-levels cell and the band across the sign boundary) under loss, 30 trials on seed 2009. The "
         "[tune] protocol (experiments/tuning.py) chooses on it: per loss level for best against best "
         "(`per`), on its perfect network for every other set (`where`); A-CMOMMT's ranges (dr1, dr2) are "
         "chosen the same way on its own map (experiments/sensitivity/acmommt-map.toml, the choice "
@@ -242,7 +242,7 @@ def render(study: Study, figures: dict[str, Path], report: Path, command: str, e
         *loss_table(study),
         "",
         *[line for n in SIZES for line in (f"**LDRT − APF (pp, paired) on the loss map, n = m = {n} (seed 2009, "
-                                           "50 trials)**", "", *lossmap_table(study, n), "")],
+                                           "30 trials)**", "", *lossmap_table(study, n), "")],
         "**Observation (%) by radio**",
         "",
         *radio_table(study),

@@ -19,7 +19,7 @@ STATIC_STRATEGIES = ("sn",)  # robots that never move: no network setting change
 # at the ranges the [tune] protocol chose on its own map.
 GAINLESS_STRATEGIES = ("acmommt",)
 LOSSES = (0.0, 0.05, 0.1, 0.2, 0.3, 0.5, 0.7, 0.9, 1.0)  # study-loss*.toml
-MAP_LOSSES = (0.0, 0.1, 0.2, 0.3, 0.5, 0.7, 0.9)  # study-lossmap.toml, study-lossbest.toml
+MAP_LOSSES = (0.0, 0.1, 0.3, 0.5, 0.7, 0.9)  # study-lossmap.toml, study-lossbest.toml
 LATENCIES = (0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.5, 1.0, 2.0)  # study-latency-n*.toml
 BURST_LOSSES = (0.1, 0.2, 0.3, 0.5, 0.7)  # study-burst*.toml
 # Cells of the loss map named by what they are (the best cells come from the [tune] protocol)
