@@ -33,7 +33,7 @@ import cli.single_thread  # noqa: F401  (before numpy loads: no OpenBLAS thread,
 from cli import stopping
 from cli.parsing import OneLineParser, add_version, parse_ids, valid_name
 from cli.security import add_agent_flags, agent_settings
-from cli.stopping import GRACE_S, Stopper
+from cli.stopping import GRACE_S, Stopper, run_stopped
 from runtime import wire
 from runtime.agent import AgentError, AgentNode, warm_up
 from runtime.broker.records import id_ranges
@@ -132,14 +132,7 @@ def main(argv: list[str]) -> int:
 
 def _run(args: argparse.Namespace, ids: list[int], report, stopper: Stopper) -> int:
     """The robots ``ids`` in this process; the exit status."""
-    try:
-        code = asyncio.run(_agent_main(args, ids, report, stopper))
-    except (KeyboardInterrupt, asyncio.CancelledError):
-        code = 1
-    if stopper.signum is not None:
-        stopper.exit_now()  # the session is closed; an interpreter's teardown takes a second
-    stopper.detach()
-    return code
+    return run_stopped(_agent_main(args, ids, report, stopper), stopper)
 
 
 # Outcomes the broker decided: launch.py's own agents leave them to the mission's lines.

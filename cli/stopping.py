@@ -12,10 +12,12 @@ blocked in Zenoh, an interpreter exit joining Zenoh's threads) ends with the pro
 
 from __future__ import annotations
 
+import asyncio
 import os
 import signal
 import sys
 import threading
+from collections.abc import Coroutine
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # imported by launch.py before the command: kept light
@@ -107,3 +109,17 @@ class Stopper:
         process's handler again."""
         self._loop = self._task = None
         self.install()
+
+
+def run_stopped(main: Coroutine[Any, Any, int], stopper: Stopper) -> int:
+    """``asyncio.run(main)`` under ``stopper`` (attached by ``main`` to its loop): the exit
+    status; after a signal the process ends at once, its sessions closed (an interpreter's
+    teardown would take a second)."""
+    try:
+        code = asyncio.run(main)
+    except (KeyboardInterrupt, asyncio.CancelledError):
+        code = 1
+    if stopper.signum is not None:
+        stopper.exit_now()
+    stopper.detach()
+    return code

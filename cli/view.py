@@ -20,7 +20,7 @@ import sys
 from cli import stopping
 from cli.parsing import OneLineParser, valid_name
 from cli.security import add_agent_flags, agent_settings
-from cli.stopping import Stopper
+from cli.stopping import Stopper, run_stopped
 from runtime import wire
 from runtime.local import die_with_parent
 from runtime.security import SecurityError, explain_connect_failure
@@ -76,14 +76,7 @@ def main(argv: list[str]) -> int:
         return 2
     if args.exit_with_parent:
         die_with_parent()
-    try:
-        code = asyncio.run(_serve(args, config, tls, credentials, stopper))
-    except (KeyboardInterrupt, asyncio.CancelledError):
-        code = 1
-    if stopper.signum is not None:
-        stopper.exit_now()  # the session is closed; an interpreter's teardown takes a second
-    stopper.detach()
-    return code
+    return run_stopped(_serve(args, config, tls, credentials, stopper), stopper)
 
 
 GONE = "the broker is gone"  # StateFeed.status begins so when the broker went before the end
