@@ -225,9 +225,12 @@ class TickState(NamedTuple):
 
     The robots and targets (what the paper's model is), the link states, what each robot
     remembers of the others (mem_sent, the history rings, the late queue) and the scratch the
-    phases share. Built by :func:`tick_state`; the ideal engine's loop (simulate_trial) and
-    the learning environment (learn.env) step the same state with the same three phases:
-    :func:`sense_tick`, a force per robot (:func:`scripted_force` or a policy's), :func:`move_tick`.
+    phases share. Built by :func:`tick_state`; the learning environment (learn.batch) steps it
+    with three phases: :func:`sense_tick`, a force per robot (:func:`scripted_force` or a
+    policy's), :func:`move_tick`. They call the same functions in the same order as
+    simulate_trial's loop, which keeps its own locals: the phases over this tuple cost it 1.2-2x
+    (python -m bench.ideal); tests/learn/test_scripted.py holds the two equal bit for bit for
+    every strategy.
     """
 
     robot_pos: np.ndarray  # float[n, 2]
@@ -370,31 +373,96 @@ def simulate_trial(robot_pos, robot_vel, robot_heading, robot_turn, target_pos, 
                    local):
     """Run one trial in place from its initial state; fill the per-state metric series (and,
     with ``estimates``, the sums behind ESTIMATE_NAMES; without ``coverage``, coverage NaN).
-    With ``local`` (where local_step_applies) the step is world.local_step's."""
+    With ``local`` (where local_step_applies) the step is world.local_step's. The tick is
+    TickState's three phases (learn.batch steps those) written out over locals, for speed."""
     n = robot_pos.shape[0]
+    m = target_pos.shape[0]
     size = dp.arena_size
-    direct = _direct(mp, npar)
+    horizon = mp.horizon
+    # Memory 0 on the disc radio: a robot uses exactly this tick's responses, at the positions
+    # they carry (swarm.memory.estimate on them gives known[i] and robot_pos; the networked
+    # agent runs estimate itself and equals this bit for bit), so skip the bookkeeping.
+    direct = horizon == 0 and npar.radio == DISC
     # ... and for a large swarm, lists of who hears whom and who senses what instead of tables
     local = local and direct and not estimates  # local_step_applies decided it, from the same values
-    st = tick_state(robot_pos, robot_vel, robot_heading, robot_turn, target_pos, target_vel, search_table,
-                    cp, npar, mp, local)
+    nn, mm = (0, 0) if local else (n, m)  # the all-pairs tables, empty on the local step
+    known = np.zeros((nn, nn), dtype=np.bool_)
+    arrival = np.zeros((nn, nn))
+    nb = n if npar.bursty or not local else 0  # link states: the bursty model's own table
+    bad = np.zeros((nb, nb), dtype=np.bool_)
+    sensed = np.zeros((nn, mm), dtype=np.bool_)
+    nbr = np.zeros((n if local else 0, 2))  # the local step's scratch rows
+    tgt = np.zeros((m if local else 0, 2))
+    valid = np.ones(max(n, m) if local else 0, dtype=np.bool_)
     observed = np.zeros((0, 0), dtype=np.bool_)
+    heard_at = heard = sensed_at = sensed_list = np.zeros(0, dtype=np.int64)
+    force = np.zeros((n, 2))
     last_pos = robot_pos.copy()
     coverage_work = np.empty((work_rows(n), 6))  # scratch, allocated once per trial
+    search_heading = np.empty(n)  # this leg's search headings, after the wall rule
+    current_leg = -1
+    mem_sent = np.full((nn, nn), NEVER, dtype=np.int64)
+    answered = np.zeros((nn, nn), dtype=np.bool_)  # who answered whom at this decision point
+    hist_pos, hist_vel = empty_history(n, horizon)
+    # A-CMOMMT reads what each report said it observed: the sensed rows of the tick it was sent.
+    observes = cp.strategy == ACMOMMT and not direct
+    hist_sensed = np.zeros((horizon + 1 if observes else 0, n, m), dtype=np.bool_)
+    est_observed = np.zeros((nn, mm), dtype=np.bool_)
+    q_sent, q_delay = empty_queue(n if horizon > 0 else 0, horizon)
+    unused_delay = np.zeros((nn, nn))
+    est = np.zeros((n, 2))
+    mask = np.zeros(n, dtype=np.bool_)
     if record:
         robot_track[0] = robot_pos
         target_track[0] = target_pos
     for t in range(steps):
-        heard_at, heard, sensed_at, sensed_list, observed = sense_tick(st, t, key, leg_steps, cp, npar, table, mp,
-                                                                       counters, local, observed)
+        advance_links(bad, key, t, npar)
+        if not direct:
+            record_state(hist_pos, hist_vel, t, robot_pos, robot_vel)
+        if horizon > 0:
+            if mp.forget_unanswered:
+                mark_due(q_sent, t, answered)  # late responses heard now (_hear adds this tick's)
+            release_due(q_sent, q_delay, t, mem_sent, unused_delay)
+        if local:
+            heard_at, heard, sensed_at, sensed_list = local_lists(robot_pos, target_pos, bad, key, t, npar, table,
+                                                                  counters, cp.sensing_radius)
+            most_heard, most_sensed = observed_rows_needed(heard_at, sensed_at, cp)
+            if most_heard > observed.shape[0] or most_sensed > observed.shape[1]:
+                observed = np.zeros((2 * most_heard, 2 * most_sensed), dtype=np.bool_)
+        else:
+            known_neighbours(robot_pos, bad, key, t, npar, table, known, arrival, counters)
+            sensed_targets(robot_pos, target_pos, cp.sensing_radius, sensed)
+        if not direct:
+            _hear(known, arrival, t, mem_sent, q_sent, q_delay, horizon, npar, answered)
+        if observes:
+            hist_sensed[t % hist_sensed.shape[0]] = sensed
+        leg = t // leg_steps
+        if leg != current_leg:
+            current_leg = leg
+            search_heading[:] = search_table[:, leg]
         for i in range(n):
-            fx, fy = scripted_force(st, i, t, cp, npar, mp, local, heard_at, heard, sensed_at, sensed_list,
-                                    observed)
-            st.force[i, 0] = fx
-            st.force[i, 1] = fy
+            search_heading[i] = search_heading_at_wall(search_heading[i], robot_pos[i, 0], robot_pos[i, 1], cp)
+            if local:  # the same call on the gathered rows
+                fx, fy = local_force(i, robot_pos, robot_vel, target_pos, heard_at, heard, sensed_at, sensed_list,
+                                     search_heading[i], cp, nbr, tgt, observed, valid)
+            elif direct:  # what estimate() gives here: this tick's responses, all within cr
+                # Neighbour rows are robot rows: their observed targets are their sensed rows.
+                fx, fy = control_force(robot_pos[i], robot_vel[i], robot_pos, known[i], sensed,
+                                       target_pos, sensed[i], search_heading[i], cp)
+            else:
+                _neighbours(robot_pos, i, t, mem_sent, hist_pos, hist_vel, mp, est, mask, answered)
+                if observes:  # what each remembered report said it observed, of its own tick
+                    _observed_rows(i, mem_sent, hist_sensed, mask, est_observed)
+                fx, fy = control_force(robot_pos[i], robot_vel[i], est, mask, est_observed,
+                                       target_pos, sensed[i], search_heading[i], cp)
+            if command_lost(key, t, i, npar):
+                fx, fy = 0.0, 0.0
+            force[i, 0] = fx
+            force[i, 1] = fy
             if estimates:
-                _tally(robot_pos, i, t, st.known, direct, st.mask, st.mem_sent, st.sensed, cp, sums)
-        move_tick(st, t, key, npar, dp)
+                _tally(robot_pos, i, t, known, direct, mask, mem_sent, sensed, cp, sums)
+        apply_dynamics(robot_pos, robot_vel, robot_heading, robot_turn, force, dp)
+        move_targets(target_pos, target_vel, dp.dt, size)
         obs_out[t] = observed_fraction(robot_pos, target_pos, cp.sensing_radius)
         if not coverage:
             cov_out[t] = np.nan  # not asked for: eq. 2 is a fifth of the cost of a step

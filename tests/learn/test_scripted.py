@@ -5,12 +5,17 @@ import numpy as np
 import pytest
 
 from learn.batch import BatchedWorlds
-from world.config import NetworkModel, Scenario
+from world.config import GilbertElliott, NetworkModel, Scenario
 from world.engine import run_ideal
 
 # loss, latency past the decision point (late responses), memory with extrapolation, command loss
 NETWORK = {"network": NetworkModel(loss=0.3, latency=0.2, jitter=0.4, command_loss=0.05), "memory": 3,
            "extrapolate": True}
+# the features the study added: exponential delays, unanswered neighbours forgotten, bursts
+FORGETFUL = {"network": NetworkModel(latency=0.15, jitter=0.1, delay_model="exponential",
+                                     burst=GilbertElliott(p_good_to_bad=0.1, p_bad_to_good=0.3)),
+             "memory": 2, "forget_unanswered": True}
+SETTINGS = {"perfect": {}, "lossy": NETWORK, "forgetful": FORGETFUL}
 
 
 def rollout(s: Scenario, batch: int):
@@ -27,10 +32,12 @@ def rollout(s: Scenario, batch: int):
 
 
 @pytest.mark.parametrize("strategy", ["ldrt", "apf", "sn", "acmommt"])
-@pytest.mark.parametrize("network", ["perfect", "lossy"])
+@pytest.mark.parametrize("network", list(SETTINGS))
 def test_scripted_policy_is_the_ideal_engine_bit_for_bit(strategy, network):
+    """run_ideal's loop and the environment's phases (world.engine) are the same tick."""
+    extra = {"predictive_tracking": True} if strategy == "acmommt" and network == "forgetful" else {}
     s = Scenario(robots=6, targets=5, strategy=strategy, duration=150, trials=3, seed=11,
-                 **(NETWORK if network == "lossy" else {}))
+                 **SETTINGS[network], **extra)
     ideal = run_ideal(s, record=True, cells=False)
     track, team, counters = rollout(s, batch=3)
     assert np.array_equal(track, ideal.robot_positions)
