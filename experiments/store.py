@@ -112,6 +112,7 @@ class SetStore:
     engine: str = ""  # engine_fingerprint() of this run: older results are not reused
     done: dict[str, Finished] = field(default_factory=dict)
     damaged: list[str] = field(default_factory=list)  # ids whose files failed their checksum
+    _entry_texts: dict[str, str] = field(default_factory=dict, repr=False)  # encoded entries
 
     @property
     def folder(self) -> Path:
@@ -202,16 +203,25 @@ class SetStore:
 
     def _write_summary(self) -> None:
         s = self.sweep
-        done = [self.done[c.id].entry for c in s.configurations if c.id in self.done]
-        summary = {
+        done = [c.id for c in s.configurations if c.id in self.done]
+        header = {
             "schema": SCHEMA, "engine": self.engine, "set": s.name, "title": s.title,
             "sweep_file": str(s.path),
             "trials": s.trials, "seed": s.seed, "strategies": list(s.strategies),
             "axes": [list(a) for a in s.axes], "total": len(s.configurations),
             "done": len(done), "complete": len(done) == len(s.configurations),
-            "configurations": done,
+            "configurations": [],
         }
-        _write_atomic(self.folder / "summary.json", json.dumps(json_safe(summary), indent=1) + "\n")
+        _write_atomic(self.folder / "summary.json", summary_text(header, [self._entry_text(i) for i in done]))
+
+    def _entry_text(self, config_id: str) -> str:
+        """A finished configuration's summary.json entry as text, encoded once: the file is
+        rewritten after every configuration, and encoding all of it each time was quadratic
+        (0.45 s a write for a 480-configuration set, more than its runs cost)."""
+        text = self._entry_texts.get(config_id)
+        if text is None:
+            text = self._entry_texts[config_id] = json.dumps(json_safe(self.done[config_id].entry), indent=1)
+        return text
 
     def add(self, c: Configuration, f: Finished) -> None:
         """Append one configuration's rows (flushed), then record it in summary.json."""
@@ -223,6 +233,18 @@ class SetStore:
             os.fsync(out.fileno())
         self.done[c.id] = f
         self._write_summary()
+
+
+def summary_text(header: dict[str, Any], entries: list[str]) -> str:
+    """summary.json's text: ``header`` (whose "configurations" is the last key, an empty list)
+    with the entries, each already ``json.dumps(entry, indent=1)``, as its list; the very bytes
+    ``json.dumps(summary, indent=1)`` gives (JSON's indentation only adds a prefix per level)."""
+    text = json.dumps(json_safe(header), indent=1)
+    if not entries:
+        return text + "\n"
+    assert text.endswith('"configurations": []\n}')
+    body = ",\n".join("  " + e.replace("\n", "\n  ") for e in entries)
+    return text[: -len("[]\n}")] + "[\n" + body + "\n ]\n}\n"
 
 
 def make_entry(c: Configuration, observation: list[float], coverage: list[float], seconds: float,
