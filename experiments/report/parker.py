@@ -25,6 +25,8 @@ from metrics.stats import mean_ci95
 
 PARKER_SET = "parker-baselines"
 SWEEP_FILE = "experiments/parker/parker-baselines.toml"  # as the commands name it
+PREDICTIVE_SET = "parker-predictive"  # A-CMOMMT with predictive tracking, same grid and seeds
+PREDICTIVE_FILE = "experiments/parker/parker-predictive.toml"
 SWEEP_PATH = Path(__file__).resolve().parents[2] / SWEEP_FILE
 # Ours -> Parker's name for it.
 BASELINES = {"local": "Local", "random": "Random", "sn": "Fixed"}
@@ -50,8 +52,11 @@ SOURCE = [
     "- Her force magnitude functions are implemented as described (repulsive below `do1`, "
     "attractive from `do2` to `do3`, falling to 0 at the predictive tracking range; robots "
     "repelled fully below `dr1`, not at all beyond `dr2`), with ranges scaled to `sr` "
-    "(0.2, 0.4, 1, 1, 1, 2 x `sr`): her values were not read. Our robots know only targets "
-    "within `sr` (no predictive tracking), so with these defaults the fall-off band is empty.",
+    "(0.2, 0.4, 1, 1, 1, 2 x `sr`): her values were not read. In the first table our robots "
+    "know only targets within `sr` (predictive tracking off, the default), so the fall-off band "
+    "is empty; the second turns predictive tracking on (docs/decisions.md, A5: targets that "
+    "neighbours report observing attract the robot towards the reporters' mean position, out to "
+    "2 `sr`; the position is our proxy, her prediction was not read).",
     "- Her weights are read as an equal share, 1 / (1 + c) for a target that c known "
     "neighbours report observing (`--acmommt-weights share`; `any` is the other reading): her "
     "formula was not read. Neighbours are the robots within `cr` whose responses arrived.",
@@ -69,9 +74,9 @@ def _ratio(m: float, n: int) -> str:
     return f"{frac:g}" if frac >= 1 or frac == 0 else f"1/{n / m:g}"
 
 
-def _difference_cell(s: SetResults, m: float, baseline: str) -> tuple[str, str]:
-    """(text, verdict) of A-CMOMMT minus ``baseline`` at m targets."""
-    a, b = s.get("acmommt", targets=m), s.get(baseline, targets=m)
+def _difference_cell(s: SetResults, m: float, baseline: str, ours: SetResults | None = None) -> tuple[str, str]:
+    """(text, verdict) of A-CMOMMT (of set ``ours``, default ``s``) minus ``baseline`` at m targets."""
+    a, b = (ours or s).get("acmommt", targets=m), s.get(baseline, targets=m)
     if a is None or b is None:
         return "—", "not comparable"
     mean, half = paired(a.observation, b.observation)
@@ -135,6 +140,58 @@ def parker_section(results: dict[str, SetResults]) -> list[str]:
         f"**Verdict on \"superior to the alternatives\": {verdict}** — A-CMOMMT is significantly "
         f"above all three baselines at {best_everywhere} of {len(ms)} ratios m/n. Against her "
         "numbers: not comparable (not read).",
+    ]
+    return lines + _predictive_lines(s, results.get(PREDICTIVE_SET), ms, trials)
+
+
+def _predictive_lines(s: SetResults, p: SetResults | None, ms: list[float], trials: int) -> list[str]:
+    """A-CMOMMT with predictive tracking against itself without it and against Local, paired."""
+    lines = ["", "### With predictive tracking", ""]
+    if p is None or not p.configs:
+        return lines + [f"Not run: `python launch.py reproduce {PREDICTIVE_FILE} --no-report`."]
+    lines += [
+        f"A-CMOMMT with predictive tracking (sweep file `{PREDICTIVE_FILE}`: the grid, seed and "
+        f"{trials} trials of the table above, so every trial pairs with the same trial there), "
+        "its gain over A-CMOMMT without it and its difference from Local (pp, paired per trial):",
+        "",
+        "| m | m/n | A-CMOMMT predictive | predictive − without | predictive − Local |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    n = int(s.configs[0].scenario["robots"])
+    against_local = {"above": [], "same": [], "below": [], "not comparable": []}
+    gain = {"above": [], "same": [], "below": [], "not comparable": []}
+    for m in ms:
+        c = p.get("acmommt", targets=m)
+        level = fmt(*mean_ci95(c.observation)) if c is not None else "—"
+        cells = []
+        for baseline, tally in (("acmommt", gain), ("local", against_local)):
+            text, verdict = _difference_cell(s, m, baseline, ours=p)
+            tally[verdict].append(f"{m:g}")
+            cells.append(f"**{text}**" if verdict == "above" else text)
+        lines.append(f"| {m:g} | {_ratio(m, n)} | {level} | " + " | ".join(cells) + " |")
+
+    def where(tally: dict[str, list[str]]) -> str:
+        return "; ".join(f"{word} at m = {', '.join(at)}" for word, at in
+                         (("above", tally["above"]), ("no significant difference", tally["same"]),
+                          ("below", tally["below"])) if at)
+
+    lines += [
+        "",
+        "Bold: significantly above 0 (paired 95% CI).",
+        "",
+        f"- Predictive tracking against none: {where(gain)}.",
+        f"- With it, A-CMOMMT against **Local**: {where(against_local)} "
+        f"(without it: above at {len([m for m in ms if _difference_cell(s, m, 'local')[1] == 'above'])} "
+        f"of {len(ms)}).",
+        "- Why, as we read it: her weights lose to Local where targets are few (m <= n) and win where they are "
+        "many: a weight of 1 / (1 + c) halves the pull of a target that a neighbour also "
+        "observes while that neighbour's repulsion stays whole, so two robots on one target push "
+        "each other off it; that pays when the robot pushed off finds a target nobody observes "
+        "(m > n), and costs when every target is already watched. Predictive tracking adds a pull "
+        "towards the reporters' mean position, weighted 1/2 or less and falling from `sr` to "
+        "2 `sr`, which is weaker than the reporter's repulsion over the same band (`dr1` = `sr`, "
+        "`dr2` = 2 `sr`, at full weight): it mostly softens that push and keeps a robot that "
+        "sees nothing near its teammates instead of searching away.",
     ]
     return lines
 

@@ -117,3 +117,26 @@ def test_the_gains_sections_leave_acmommts_tuned_set_alone():
     results = _tuned_results((2.5, 15.0))
     assert heldout_sets(results, _sweeps()) == {}  # tuned on dr1, dr2: not a gains set
     assert list(heldout_sets(results, _sweeps(), source="acmommt-map")) == ["heldout-best-acmommt"]
+
+
+def test_predictive_tracking_is_paired_with_the_same_trials_without_it_and_with_local():
+    from experiments.report.parker import PREDICTIVE_SET
+
+    base3, base12 = world(60.0, 1), world(40.0, 2)
+    s = make_set({("acmommt", 3): base3 + 1.0, ("local", 3): base3 + 2.0, ("random", 3): base3 - 30,
+                  ("sn", 3): base3 - 25, ("acmommt", 12): base12, ("local", 12): base12 + 1.0,
+                  ("random", 12): base12 - 10, ("sn", 12): base12 - 5})
+    without = "\n".join(parker_section({PARKER_SET: s}))
+    assert without.splitlines()[-1] == ("Not run: `python launch.py reproduce "
+                                        "experiments/parker/parker-predictive.toml --no-report`.")
+    p = make_set({("acmommt", 3): base3 + 1.5, ("acmommt", 12): base12 + 3.0})
+    p.name = PREDICTIVE_SET
+    text = "\n".join(parker_section({PARKER_SET: s, PREDICTIVE_SET: p}))
+    section = text.split("### With predictive tracking")[1]
+    rows = {line.split(" | ")[0]: line.split(" | ") for line in section.splitlines() if line[:4] in ("| 3 ", "| 12")}
+    # m = 3: +0.5 over itself without it, still 0.5 below Local; m = 12: +3 and +2
+    assert rows["| 3"][2].split(" ±")[0] == "61.5" and rows["| 12"][2].split(" ±")[0] == "43.0"
+    assert rows["| 3"][3:] == ["**0.5 ± 0.0**", "-0.5 ± 0.0 |"]
+    assert rows["| 12"][3:] == ["**3.0 ± 0.0**", "**2.0 ± 0.0** |"]
+    assert "- Predictive tracking against none: above at m = 3, 12." in text
+    assert "A-CMOMMT against **Local**: above at m = 12; below at m = 3 (without it: above at 0 of 2)." in text
