@@ -5,7 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -42,17 +42,30 @@ class SetResults:
     folder: Path
     engine: str = ""  # fingerprint of the engine source that computed it
     sweep_file: str = ""  # the sweep file it was run from (as the runner recorded it)
+    _index: dict[str, list[ConfigResult]] = field(default_factory=dict, init=False, repr=False, compare=False)
+    _index_key: tuple[int, int] = field(default=(-1, 0), init=False, repr=False, compare=False)
 
     @property
     def complete(self) -> bool:
         return len(self.configs) == self.total
 
     def get(self, strategy: str, **point: Any) -> ConfigResult | None:
-        """The configuration of `strategy` whose point matches the given keys (None if absent)."""
-        for c in self.configs:
-            if c.strategy == strategy and all(same_value(c.point.get(k), v) for k, v in point.items()):
+        """The first configuration of `strategy` whose point matches the given keys (None if absent)."""
+        for c in self._of_strategy(strategy):
+            if all(same_value(c.point.get(k), v) for k, v in point.items()):
                 return c
         return None
+
+    def _of_strategy(self, strategy: str) -> list[ConfigResult]:
+        """The configurations of one strategy in set order: a report asks get() tens of thousands
+        of times, and scanning every strategy's configurations each time was most of its cost."""
+        key = (len(self.configs), id(self.configs))
+        if self._index_key != key:
+            self._index = {}
+            for c in self.configs:
+                self._index.setdefault(c.strategy, []).append(c)
+            self._index_key = key
+        return self._index.get(strategy, [])
 
     def xs(self, key: str) -> list[Any]:
         """Sorted distinct values of an axis key."""

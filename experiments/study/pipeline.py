@@ -28,13 +28,16 @@ def _preload() -> threading.Thread:
     return thread
 
 
-def write_report(out: Path, figures: Path, report: Path, command: str, smoke: bool = False) -> dict[str, Path]:
+def write_report(out: Path, figures: Path, report: Path, command: str, smoke: bool = False,
+                 drawn: dict[str, Path] | None = None) -> dict[str, Path]:
     """Draw the figures and write STUDY.md from what ``out`` holds; returns the figures
-    (``smoke``: the report says it is a smoke run)."""
-    from experiments.study.figures import write_figures
-
+    (``smoke``: the report says it is a smoke run). ``drawn``: the figures a call just drew
+    from the same results, so only the text is written again (it quotes the run's own time)."""
     study = load_study(out)
-    drawn = write_figures(study, figures)
+    if drawn is None:
+        from experiments.study.figures import write_figures
+
+        drawn = write_figures(study, figures)
     write_study_report(study, drawn, report, command, engine_fingerprint(), smoke=smoke)
     return drawn
 
@@ -83,8 +86,8 @@ def run_study(sweeps: list[Sweep], out: Path, *, jobs: int, figures: Path, repor
     path.parent.mkdir(parents=True, exist_ok=True)
     history = json.loads(path.read_text()).get("runs", []) if path.exists() else []
     path.write_text(json.dumps({"runs": history + [record]}, indent=1) + "\n")
-    # the report quotes this record: write it once more with the final numbers
-    write_report(out, figures, report, command, smoke)
+    # the report quotes this record: its text once more with the final numbers (figures as drawn)
+    write_report(out, figures, report, command, smoke, drawn=drawn)
     return stats, drawn
 
 
@@ -110,8 +113,9 @@ def run_wall_section(out: Path, *, figures: Path, report: Path, command: str, lo
               "load_before": load_before}
     path = Path(out) / WALL_COMPUTE_FILE
     history = json.loads(path.read_text()).get("runs", []) if path.exists() else []
-    for _ in range(2):  # the report quotes the record: written again with its own time
+    drawn = None
+    for _ in range(2):  # the report quotes the record: its text written again with its own time
         record.update(total_s=time.perf_counter() - start, load_after=os.getloadavg()[0])
         path.write_text(json.dumps({"runs": history + [record]}, indent=1) + "\n")
-        write_report(out, figures, report, command, smoke)
+        drawn = write_report(out, figures, report, command, smoke, drawn=drawn)
     return runs
