@@ -183,8 +183,8 @@ def _predictive_lines(s: SetResults, p: SetResults | None, ms: list[float], tria
         f"- With it, A-CMOMMT against **Local**: {where(against_local)} "
         f"(without it: above at {len([m for m in ms if _difference_cell(s, m, 'local')[1] == 'above'])} "
         f"of {len(ms)}).",
-        "- Why, as we read it: her weights lose to Local where targets are few (m <= n) and win where they are "
-        "many: a weight of 1 / (1 + c) halves the pull of a target that a neighbour also "
+        "- Why, as we read it: her weights lose to Local (or tie) where targets are few (m <= n) "
+        "and win where they are many: a weight of 1 / (1 + c) halves the pull of a target that a neighbour also "
         "observes while that neighbour's repulsion stays whole, so two robots on one target push "
         "each other off it; that pays when the robot pushed off finds a target nobody observes "
         "(m > n), and costs when every target is already watched. Predictive tracking adds a pull "
