@@ -8,7 +8,7 @@ virtual clock and compares them with the ideal engine bit for bit; wall.py runs 
 network (wall clock over Zenoh) and stores what it measured; wall_predict.py replays those runs
 on the ideal engine with the delays measured on another run (out of sample), wall_analysis.py
 judges the predictions, wall_section.py and wall_figure.py write them up; results.py reads
-everything back; figures.py draws the figures; findings.py applies the written-out rules;
+everything back; figures.py draws the figures; findings/ applies the written-out rules;
 report.py assembles STUDY.md; pipeline.py runs it all in order.
 """
 
