@@ -47,203 +47,45 @@ the choice is judged on held-out seeds::
                                         # of both sets): each loss gets its own best gains
     where = { "network.loss" = 0.0 }    # optional: choose only from the source's points at
                                         # these values (e.g. the perfect network)
+
+This module reads a file into a :class:`Sweep` (load_sweep, parse_sweep) and sets a tuned set's
+chosen fields (with_tuned); the typed model, the ids and dotted keys are in
+experiments.sweep_model, the checks in experiments.sweep_checks, and every public name of those
+is importable from here.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import itertools
 import re
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import msgspec
 
-from experiments.sweep_lines import Lines, describe, msgspec_path, table_name
-from world.config import (
-    STRATEGIES,
-    ConfigError,
-    NetworkModel,
-    Scenario,
-    scenario_from_dict,
-    scenario_to_dict,
+from experiments.sweep_checks import _check_skips, _check_tune, _Checker
+from experiments.sweep_lines import describe, msgspec_path, table_name
+from experiments.sweep_model import (
+    _NAME,
+    METRICS,
+    NETWORK_FIELDS,
+    RESERVED,
+    SCENARIO_FIELDS,
+    Configuration,
+    Plot,
+    Sweep,
+    SweepError,
+    Tune,
+    _flatten,
+    _set_dotted,
+    _SweepFile,
+    configuration_id,
 )
+from world.config import STRATEGIES, scenario_from_dict, scenario_to_dict
 
-RESERVED = ("strategy", "seed", "trials")  # set once for the sweep, not per configuration
-# `density` (robots per 100 x 100 m) sizes each configuration's arena for its robot count
-# (world.config.scenario_from_dict): with robots on an axis the arena grows with n.
-SCENARIO_FIELDS = tuple(f for f in Scenario.__struct_fields__ if f not in RESERVED) + ("density",)
-NETWORK_FIELDS = NetworkModel.__struct_fields__
-METRICS = ("observation", "coverage")
-_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]*$")
-
-
-class SweepError(ValueError):
-    """A sweep file is malformed; the message is one line naming file, line and key."""
-
-
-class Plot(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
-    """One figure drawn from a sweep's results."""
-
-    file: str  # PNG name inside the figures folder; for snapshots "{strategy}" is replaced
-    kind: Literal["curve", "snapshot", "animation"] = "curve"
-    metric: Literal["observation", "coverage"] = "observation"
-    x: str = ""  # curves: the axis key on the x axis
-    title: str = ""
-    xlabel: str = ""
-    ylabel: str = ""
-    upto: int | None = None  # snapshots, animations: steps drawn (None: the whole mission)
-
-
-class Tune(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
-    """Fields of a set chosen from another set's results (``[tune]``; see the module doc)."""
-
-    source: str
-    keys: list[str]
-    objective: Literal["best", "paper"] = "best"
-    metric: Literal["observation", "coverage"] = "observation"
-    paper: dict[str, float] = {}
-    per: list[str] = []  # one choice per value of these keys (axis keys of the source and this set)
-    where: dict[str, Any] = {}  # only the source's grid points at these values
-
-
-class _SweepFile(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
-    name: str
-    strategies: list[str]
-    title: str = ""
-    trials: int = 100
-    seed: int = 0
-    record: bool = False  # keep trajectories (needed by snapshot plots)
-    estimates: bool = False  # also measure LDRT's inputs (world.engine.ESTIMATE_NAMES)
-    coverage: bool = True  # false: skip eq. 2 (coverage NaN), for sets that never report it
-    base: dict[str, Any] = {}
-    axis: list[dict[str, Any]] = []
-    plot: list[Plot] = []
-    tune: Tune | None = None
-    skip: list[dict[str, Any]] = []
-
-
-@dataclasses.dataclass(frozen=True)
-class Configuration:
-    """One strategy at one grid point: what a worker runs (all trials at once)."""
-
-    set_name: str
-    id: str  # hash of the scenario and the record flag: equal ids give equal results
-    strategy: str
-    point: dict[str, Any]  # axis key -> value at this grid point
-    scenario: Scenario
-    record: bool
-    estimates: bool = False  # also measure world.engine.ESTIMATE_NAMES (summary entry)
-    coverage: bool = True  # False: coverage not computed (NaN)
-
-
-@dataclasses.dataclass(frozen=True)
-class Sweep:
-    """A validated sweep file."""
-
-    path: Path
-    name: str
-    title: str
-    strategies: tuple[str, ...]
-    trials: int
-    seed: int
-    record: bool
-    base: dict[str, Any]
-    axes: tuple[dict[str, list[Any]], ...]
-    plots: tuple[Plot, ...]
-    configurations: tuple[Configuration, ...]  # tuned keys at their base values until chosen
-    tune: Tune | None = None  # chosen from another set's results (experiments.tuning)
-    estimates: bool = False
-
-    @property
-    def axis_keys(self) -> tuple[str, ...]:
-        """Every varied key, in file order."""
-        return tuple(k for axis in self.axes for k in axis)
-
-
-def configuration_id(scenario: Scenario, record: bool, estimates: bool = False,
-                     coverage: bool = True) -> str:
-    """Stable short id of what a configuration computes (its scenario and the record,
-    estimates and coverage flags; the last two only when not at their defaults, so older ids
-    stay as they were)."""
-    blob = msgspec.json.encode({"scenario": scenario, "record": record,
-                                **({"estimates": True} if estimates else {}),
-                                **({"coverage": False} if not coverage else {})})
-    return hashlib.sha256(blob).hexdigest()[:16]
-
-
-def _flatten(table: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    """{'network': {'loss': [..]}} -> {'network.loss': [..]} (dotted axis keys)."""
-    flat: dict[str, Any] = {}
-    for key, value in table.items():
-        if isinstance(value, dict):
-            flat.update(_flatten(value, f"{prefix}{key}."))
-        else:
-            flat[f"{prefix}{key}"] = value
-    return flat
-
-
-def _set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
-    head, _, rest = key.partition(".")
-    if rest:
-        data[head] = dict(data.get(head, {}))
-        _set_dotted(data[head], rest, value)
-    else:
-        data[head] = value
-
-
-class _Checker:
-    def __init__(self, path: Path, text: str):
-        self.path = path
-        self.lines = Lines(text)
-
-    def fail(self, where: tuple, message: str) -> None:
-        line = self.lines.line(where)
-        prefix = f"{self.path}:{line}" if line is not None else f"{self.path}"
-        raise SweepError(f"{prefix}: {message}")
-
-    def check_key(self, where: tuple, key: str) -> None:
-        """An axis or base key must be a Scenario field (or network.<field>), not reserved."""
-        if key in RESERVED:
-            self.fail(where, f"{describe(where)}: '{key}' is set once for the sweep at the top "
-                             f"level ({', '.join(RESERVED)}), not per configuration")
-        head, _, rest = key.partition(".")
-        if head == "network" and rest:
-            if rest.split(".")[0] not in NETWORK_FIELDS:
-                self.fail(where, f"unknown key '{where[-1]}' in {table_name(where[:-1])}; "
-                                 f"network keys allowed: {', '.join(NETWORK_FIELDS)}")
-            return
-        if key not in SCENARIO_FIELDS:
-            self.fail(where, f"unknown key '{key}' in {table_name(where[:-1])}; allowed: "
-                             f"{', '.join(SCENARIO_FIELDS)}")
-
-    def scenario(self, data: dict[str, Any], origin: dict[str, tuple], context: str) -> Scenario:
-        """Build a Scenario, blaming the key (and its line) that ConfigError names."""
-        try:
-            return scenario_from_dict(data)
-        except ConfigError as exc:
-            message = str(exc)
-            key = None
-            match = re.search(r"at `\$\.([\w.]+)", message)
-            if match:
-                key = match.group(1)
-            else:
-                first = message.split(" ", 1)[0]
-                key = first if first in origin else None
-                if key is None and "from density" in message and "density" in origin:
-                    key = "density"  # the arena it sized broke a rule of the other fields
-            if key is not None:
-                # Blame the most specific key the error names (network.loss, then network).
-                candidates = [k for k in origin if key == k or key.startswith(k + ".")
-                              or k.startswith(key + ".")]
-                where = origin[max(candidates, key=len)] if candidates else ()
-            else:
-                where = ()
-            message = message.removeprefix("invalid configuration: ")
-            message = re.sub(r" - at `\$.*`$", "", message)
-            self.fail(where, f"{describe(where) if where else 'scenario'}: {message}{context}")
-            raise AssertionError("unreachable") from None
+__all__ = ["METRICS", "NETWORK_FIELDS", "RESERVED", "SCENARIO_FIELDS", "Configuration", "Plot", "Sweep",
+           "SweepError", "Tune", "configuration_id", "load_sweep", "parse_sweep", "with_tuned"]
 
 
 def load_sweep(path: str | Path, trials: int | None = None) -> Sweep:
@@ -388,64 +230,6 @@ def parse_sweep(text: str, path: str | Path = "<sweep>", trials: int | None = No
                  base=base, axes=tuple(axes), plots=tuple(spec.plot),
                  configurations=tuple(configurations), tune=spec.tune,
                  estimates=spec.estimates)
-
-
-def _check_skips(check: _Checker, spec: _SweepFile, axes: list[dict[str, list[Any]]]) -> list[dict[str, Any]]:
-    """The [[skip]] tables, flattened: keys 'strategy' (one of the sweep's) or axis keys, each
-    at a value it takes."""
-    values = {k: v for axis in axes for k, v in axis.items()}
-    skips = []
-    for index, table in enumerate(spec.skip):
-        skip = _flatten(table)
-        if not skip:
-            check.fail(("skip", index), f"[[skip]] {index + 1} is empty; give it strategy = NAME "
-                                        "and/or axis keys at one of their values")
-        for key, value in skip.items():
-            where = ("skip", index) + tuple(key.split("."))
-            if key == "strategy":
-                if value not in spec.strategies:
-                    check.fail(where, f"{describe(where)}: {value!r} is not one of this sweep's "
-                                      f"strategies ({', '.join(spec.strategies)})")
-            elif key not in values:
-                check.fail(where, f"unknown key '{key}' in [[skip]] {index + 1}; allowed: strategy, "
-                                  f"{', '.join(values) or '(no axis keys: add an [[axis]])'}")
-            elif value not in values[key]:
-                check.fail(where, f"{describe(where)}: {value!r} is not a value of the axis "
-                                  f"({', '.join(map(repr, values[key]))})")
-        skips.append(skip)
-    return skips
-
-
-def _check_tune(check: _Checker, spec: _SweepFile, fixed: set[str], axis_keys: list[str]) -> None:
-    tune = spec.tune
-    for key in tune.per:
-        if key not in axis_keys:
-            check.fail(("tune", "per"), f"per in [tune]: '{key}' must be an axis key of this set "
-                                        f"({', '.join(axis_keys) or 'none: add an [[axis]]'}): a choice is made "
-                                        "for each of its values")
-        if key in tune.keys:
-            check.fail(("tune", "per"), f"per in [tune]: '{key}' is also a tuned key")
-    for key in tune.where:
-        check.check_key(("tune", "where"), key)
-        if key in tune.keys or key in tune.per:
-            check.fail(("tune", "where"), f"where in [tune]: '{key}' is also in keys or per")
-    if not _NAME.match(tune.source) or tune.source == spec.name:
-        check.fail(("tune", "source"), f"source in [tune] must name another set, got {tune.source!r}")
-    if not tune.keys:
-        check.fail(("tune", "keys"), "keys in [tune] must name at least one field to choose")
-    for key in tune.keys:
-        check.check_key(("tune", "keys"), key)
-        if key in fixed:
-            check.fail(("tune", "keys"), f"keys in [tune]: '{key}' is also set in [base] or an "
-                                         "[[axis]]; a tuned field is chosen, not set")
-    if tune.objective == "paper":
-        wanted = set(spec.strategies)
-        if set(tune.paper) != wanted:
-            check.fail(("tune", "paper"), f"paper in [tune] must give one value for each strategy "
-                                          f"({', '.join(spec.strategies)}), got "
-                                          f"{', '.join(tune.paper) or 'none'}")
-    elif tune.paper:
-        check.fail(("tune", "paper"), "paper in [tune] is only used with objective = \"paper\"")
 
 
 def with_tuned(sweep: Sweep, chosen: dict) -> Sweep:
