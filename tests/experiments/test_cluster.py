@@ -186,15 +186,15 @@ def test_an_unreachable_scheduler_is_one_line_before_anything_runs(tmp_path):
 
 
 @pytest.mark.slow
-def test_the_study_runs_its_sweeps_on_a_cluster_with_the_local_numbers(tmp_path):
+@pytest.mark.timeout(900)  # with the local study of the fixture when this test asks for it first
+def test_the_study_runs_its_sweeps_on_a_cluster_with_the_local_numbers(tmp_path, study_from_nothing):
     def study(*args):
-        return subprocess.run([sys.executable, str(ROOT / "launch.py"), "study", "--trials", "1",
+        return subprocess.run([sys.executable, str(ROOT / "launch.py"), "study", "--trials", "2",
                                "--no-crosscheck", "--no-progress", *args], capture_output=True, text=True,
                               timeout=400, cwd=ROOT)
 
-    local = tmp_path / "local"
-    done = study("--out", str(local), "--figures", str(local / "figures"), "--report", str(local / "S.md"))
-    assert done.returncode == 0, done.stderr
+    status, local, _ = study_from_nothing  # the same study at 2 trials, run here on local processes
+    assert status == 0
     with dask_lab(tmp_path) as lab:
         out = tmp_path / "cluster"
         done = study("--out", str(out), "--figures", str(out / "figures"), "--report", str(out / "S.md"),

@@ -118,11 +118,9 @@ def test_a_cmommt_is_read_from_the_twin_set_at_its_tuned_ranges():
 
 @pytest.mark.slow
 @pytest.mark.timeout(600)
-def test_study_writes_study_md_and_figures_from_nothing_and_resumes(tmp_path):
-    out = tmp_path / "r"
-    args = ["--trials", "2", "--out", str(out), "--figures", str(out / "figures"),
-            "--report", str(out / "STUDY.md"), "--no-progress"]
-    assert main(args) == 0
+def test_study_writes_study_md_and_figures_from_nothing_and_resumes(study_from_nothing):
+    status, out, args = study_from_nothing
+    assert status == 0
     text = (out / "STUDY.md").read_text()
     for heading in ("## Setup", "## Findings", "## Figures", "## Tables", "## The real network beside the model",
                     "## Cross-check: networked virtual clock against the ideal engine", "## Compute"):
