@@ -24,6 +24,12 @@ with the targets as marks (PNG; BENCHMARKS.md, "Scaling")::
 ``--crossover`` times the ideal engine's two steps against each other (CPU per robot-step of
 the all-pairs step and of world.local_step's, both forced with run_ideal(cells=...)): where
 they cross is world.local_step.LOCAL_MIN_N.
+
+``--features`` times the ideal engine at the given n with the network study's features
+(FEATURES: memory 3 with loss 0.3, the soft radio) beside the disc radio with memory 0, as
+the ideal points are timed, each against the first::
+
+    python -m bench.scaling --ideal --networked --features 1000 10000
 """
 
 from __future__ import annotations
@@ -46,6 +52,12 @@ NETWORKED_N = (6, 12, 24, 100, 300, 1000)
 # The targets set for the engines at this density, drawn as marks: (n, rate).
 IDEAL_TARGETS = ((1000, 2.0e6), (10000, 1.5e6))
 NETWORKED_TARGETS = ((100, 200.0), (1000, 25.0))
+# --features: the models timed beside the first (the paper's exchange on the disc radio).
+FEATURES = {
+    "disc radio, memory 0": {},
+    "memory 3, loss 0.3": {"memory": 3, "network": {"loss": 0.3}},
+    "soft radio": {"network": {"radio": "soft"}},
+}
 
 
 def at_density(n: int, density: float, **fields) -> Scenario:
@@ -53,13 +65,14 @@ def at_density(n: int, density: float, **fields) -> Scenario:
     return scenario_from_dict({"robots": n, "targets": n, "density": density, **fields})
 
 
-def time_ideal_point(n: int, density: float, seconds: float, repeat: int) -> dict:
-    """Robot-steps per second of the ideal engine at n = m, with a run of about ``seconds``."""
+def time_ideal_point(n: int, density: float, seconds: float, repeat: int, **fields) -> dict:
+    """Robot-steps per second of the ideal engine at n = m, with a run of about ``seconds``
+    (``fields``: more of the scenario, e.g. a FEATURES entry)."""
     from world.engine import run_ideal
 
     trials, steps = 2, 20  # two trials: both numba threads busy
     while True:  # grow the run until it takes long enough to time
-        s = at_density(n, density, trials=trials, duration=float(steps))
+        s = at_density(n, density, trials=trials, duration=float(steps), **fields)
         start, cpu = time.perf_counter(), time.process_time()
         run_ideal(s)
         wall = time.perf_counter() - start
@@ -170,6 +183,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--crossover", type=_ints, nargs="*", default=[], metavar="N",
                    help="robot counts at which to time the ideal engine's all-pairs step against its local "
                         "step (default none)")
+    p.add_argument("--features", type=_ints, nargs="*", default=[], metavar="N",
+                   help="robot counts at which to time the ideal engine with memory 3 + loss 0.3 and with the "
+                        "soft radio beside the disc radio with memory 0 (default none)")
     p.add_argument("--density", type=float, default=PAPER_DENSITY,
                    help="robots per 100 x 100 m (default 12, the paper's largest swarm)")
     p.add_argument("--seconds", type=float, default=2.0, help="ideal: about this long per run (default 2)")
@@ -218,6 +234,23 @@ def main(argv: list[str] | None = None) -> int:
         crossover.append(point)
         print(f"| {n:,} | {point['trials']} x {point['steps']} | {point['all_pairs_ns']:.0f} | "
               f"{point['local_ns']:.0f} | {point['local_ns'] / point['all_pairs_ns']:.2f} | {load:.2f} |", flush=True)
+    features = []
+    if args.features:
+        print(f"\n| n = m | model | trials x steps | wall (best of {args.repeat}) | CPU of that run | robot-steps/s "
+              f"| against {next(iter(FEATURES))} | load average before |")
+        print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+    for n in args.features:
+        base = None
+        for model, fields in FEATURES.items():
+            run_ideal(at_density(12, args.density, duration=2.0, **fields), cells=True)  # compile or load it first
+            load = os.getloadavg()[0]
+            point = {**time_ideal_point(n, args.density, args.seconds, args.repeat, **fields), "model": model,
+                     "load": load}
+            base = base or point["robot_steps_per_s"]
+            features.append(point)
+            print(f"| {n:,} | {model} | {point['trials']} x {point['steps']} | {point['wall_s']:.3f} s | "
+                  f"{point['cpu_s']:.3f} s | {point['robot_steps_per_s'] / 1e6:.2f} M | "
+                  f"{point['robot_steps_per_s'] / base:.2f} | {load:.2f} |", flush=True)
     if args.networked:
         print("\n| n = m | arena (m) | robots/process | agent processes | ticks | start-up (s) | ticks/s | "
               "broker peak memory (MiB) | load average before |")
@@ -244,7 +277,7 @@ def main(argv: list[str] | None = None) -> int:
             f"{max([q['load'] for q in ideal + networked] + [load]):.1f}")
     path = draw(ideal, networked, args.out, note)
     data = {"header": header, "when": when, "density": args.density, "ideal": ideal,
-            "networked": networked, "crossover": crossover, "load_at_end": load}
+            "networked": networked, "crossover": crossover, "features": features, "load_at_end": load}
     json_path = path.with_suffix(".json")
     json_path.write_text(json.dumps(data, indent=1, default=lambda v: None if v != v else v) + "\n")
     print(f"figure {path}, data {json_path}")

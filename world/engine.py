@@ -33,8 +33,17 @@ from swarm.control import ACMOMMT, control_force, control_params, density_weight
 from swarm.dynamics import apply_dynamics, dynamics_params
 from swarm.memory import NEVER, estimate, forgets, memory_params
 from world.config import Scenario
-from world.inflight import empty_history, empty_queue, hold_late, mark_due, record_state, release_due
-from world.local_step import LOCAL_MIN_N, local_force, local_lists, observed_rows_needed
+from world.inflight import empty_history, empty_late_lists, empty_queue, hold_late, mark_due, record_state, release_due
+from world.local_step import (
+    LOCAL_MIN_N,
+    empty_memory,
+    local_force,
+    local_lists,
+    memory_force,
+    memory_scratch,
+    observed_rows_needed,
+    remember_tick,
+)
 from world.network import (
     COUNTER_NAMES,
     DISC,
@@ -384,7 +393,10 @@ def simulate_trial(robot_pos, robot_vel, robot_heading, robot_turn, target_pos, 
     # agent runs estimate itself and equals this bit for bit), so skip the bookkeeping.
     direct = horizon == 0 and npar.radio == DISC
     # ... and for a large swarm, lists of who hears whom and who senses what instead of tables
-    local = local and direct and not estimates  # local_step_applies decided it, from the same values
+    local = local and not estimates  # local_step_applies decided it, from the same values
+    # On the local step with memory (or the soft radio, or predictive tracking) each robot's
+    # reports are lists too (world.local_step.remember_tick, memory_force).
+    remembers = local and not (direct and not cp.predictive_tracking)
     nn, mm = (0, 0) if local else (n, m)  # the all-pairs tables, empty on the local step
     known = np.zeros((nn, nn), dtype=np.bool_)
     arrival = np.zeros((nn, nn))
@@ -405,11 +417,15 @@ def simulate_trial(robot_pos, robot_vel, robot_heading, robot_turn, target_pos, 
     answered = np.zeros((nn, nn), dtype=np.bool_)  # who answered whom at this decision point
     hist_pos, hist_vel = empty_history(n, horizon)
     # A-CMOMMT reads what each report said it observed: the sensed rows of the tick it was sent.
-    observes = cp.strategy == ACMOMMT and not direct
+    observes = cp.strategy == ACMOMMT and not direct and not local
     hist_sensed = np.zeros((horizon + 1 if observes else 0, n, m), dtype=np.bool_)
     est_observed = np.zeros((nn, mm), dtype=np.bool_)
-    q_sent, q_delay = empty_queue(n if horizon > 0 else 0, horizon)
+    q_sent, q_delay = empty_queue(n if horizon > 0 and not local else 0, horizon)
     unused_delay = np.zeros((nn, nn))
+    memory, ring, memory_work = empty_memory(n if remembers else 0, horizon, cp.strategy == ACMOMMT)
+    queue = empty_late_lists(horizon, 64 if remembers and horizon > 0 else 0)  # grows as needed
+    scratch = memory_scratch(n if remembers else 0, m if remembers else 0, 0, cp)
+    most_rows = 0
     est = np.zeros((n, 2))
     mask = np.zeros(n, dtype=np.bool_)
     if record:
@@ -417,13 +433,20 @@ def simulate_trial(robot_pos, robot_vel, robot_heading, robot_turn, target_pos, 
         target_track[0] = target_pos
     for t in range(steps):
         advance_links(bad, key, t, npar)
-        if not direct:
+        if not direct or remembers:
             record_state(hist_pos, hist_vel, t, robot_pos, robot_vel)
-        if horizon > 0:
+        if horizon > 0 and not local:
             if mp.forget_unanswered:
                 mark_due(q_sent, t, answered)  # late responses heard now (_hear adds this tick's)
             release_due(q_sent, q_delay, t, mem_sent, unused_delay)
-        if local:
+        if remembers:  # release_due, _hear and hold_late below, as lists
+            memory, queue, ring, sensed_at, sensed_list, most = remember_tick(
+                robot_pos, target_pos, bad, key, t, npar, table, counters, cp.sensing_radius, mp, memory, queue,
+                ring, memory_work)
+            if most > most_rows:  # the gathered rows of the longest list
+                most_rows = 2 * most
+                scratch = memory_scratch(n, m, most_rows, cp)
+        elif local:
             heard_at, heard, sensed_at, sensed_list = local_lists(robot_pos, target_pos, bad, key, t, npar, table,
                                                                   counters, cp.sensing_radius)
             most_heard, most_sensed = observed_rows_needed(heard_at, sensed_at, cp)
@@ -432,7 +455,7 @@ def simulate_trial(robot_pos, robot_vel, robot_heading, robot_turn, target_pos, 
         else:
             known_neighbours(robot_pos, bad, key, t, npar, table, known, arrival, counters)
             sensed_targets(robot_pos, target_pos, cp.sensing_radius, sensed)
-        if not direct:
+        if not direct and not local:
             _hear(known, arrival, t, mem_sent, q_sent, q_delay, horizon, npar, answered)
         if observes:
             hist_sensed[t % hist_sensed.shape[0]] = sensed
@@ -442,7 +465,10 @@ def simulate_trial(robot_pos, robot_vel, robot_heading, robot_turn, target_pos, 
             search_heading[:] = search_table[:, leg]
         for i in range(n):
             search_heading[i] = search_heading_at_wall(search_heading[i], robot_pos[i, 0], robot_pos[i, 1], cp)
-            if local:  # the same call on the gathered rows
+            if remembers:  # _neighbours and _observed_rows on the lists, the same call on the gathered rows
+                fx, fy = memory_force(i, t, robot_pos, robot_vel, target_pos, memory, hist_pos, hist_vel, ring,
+                                      sensed_at, sensed_list, search_heading[i], cp, mp, scratch)
+            elif local:  # the same call on the gathered rows
                 fx, fy = local_force(i, robot_pos, robot_vel, target_pos, heard_at, heard, sensed_at, sensed_list,
                                      search_heading[i], cp, nbr, tgt, observed, valid)
             elif direct:  # what estimate() gives here: this tick's responses, all within cr
@@ -504,13 +530,9 @@ def run_ideal(s: Scenario, record: bool = False, first_trial: int = 0,
 
 
 def local_step_applies(s: Scenario, estimates: bool = False, cells: bool | None = None) -> bool:
-    """Whether run_ideal(s, estimates=..., cells=...) takes world.local_step's step: memory 0 on
-    the disc radio, no ``estimates``, and ``cells`` True, or None with at least LOCAL_MIN_N robots."""
-    direct = memory_params(s).horizon == 0 and network_params(s).radio == DISC
-    # The local step's rows hold only a robot's own sensed targets; predictive tracking reads
-    # the neighbours' others (all-pairs tables only).
-    lists = not control_params(s).predictive_tracking
-    return direct and lists and not estimates and (cells if cells is not None else s.robots >= LOCAL_MIN_N)
+    """Whether run_ideal(s, estimates=..., cells=...) takes world.local_step's step: any network,
+    memory and strategy, no ``estimates``, and ``cells`` True, or None with at least LOCAL_MIN_N robots."""
+    return not estimates and (cells if cells is not None else s.robots >= LOCAL_MIN_N)
 
 
 def run_worlds(s: Scenario, worlds: list[World], record: bool = False, estimates: bool = False,

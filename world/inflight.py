@@ -14,6 +14,12 @@ velocities of the last K + 1 ticks, so nothing but ticks is copied per message. 
 engine releases a slot into every robot's memory; the broker into the tick's
 ResponseDelivery. Of two reports of one pair the fresher (later sent) one wins, as in a
 robot's memory (swarm.memory).
+
+The engine's local step (world.local_step) holds the same queue as lists instead
+(:func:`empty_late_lists`): per arrival slot, the (requester, responder, sent tick) of each
+response held, appended as they come and handed out grouped by requester
+(:func:`release_due_lists`). A slot never holds more than the late responses of K ticks, and
+its lists grow (doubling) when a tick's would not fit: nothing is dropped but what is too old.
 """
 
 from __future__ import annotations
@@ -88,3 +94,73 @@ def release_due(q_sent, q_delay, tick, sent, delay) -> int:
             q_sent[slot, i, j] = NEVER
             count += 1
     return count
+
+
+@njit(cache=True)
+def empty_late_lists(horizon, capacity):
+    """(requester, responder, sent, count): a list queue holding nothing, for memory horizon K:
+    int64[K + 1, capacity] each (slot = arrival tick mod K + 1) and int64[K + 1] entries per slot."""
+    slots = horizon + 1
+    return (np.zeros((slots, capacity), dtype=np.int64), np.zeros((slots, capacity), dtype=np.int64),
+            np.zeros((slots, capacity), dtype=np.int64), np.zeros(slots, dtype=np.int64))
+
+
+@njit(cache=True)
+def _grown(a, capacity):
+    out = np.zeros((a.shape[0], capacity), dtype=a.dtype)
+    out[:, :a.shape[1]] = a
+    return out
+
+
+@njit(cache=True)
+def hold_late_lists(queue, late_offsets, late_from, late_arrival, tick, horizon, p):
+    """hold_late for each late response of ``tick`` (requester i, responder late_from[e], arrival
+    late_arrival[e], e in late_offsets[i]:late_offsets[i + 1]): appended to the slot of the
+    decision point it reaches, unless it would be too old; returns the queue (grown if needed)."""
+    q_req, q_resp, q_sent, q_count = queue
+    slots = q_req.shape[0]
+    need = q_count.copy()
+    for e in range(late_from.shape[0]):
+        after = late_ticks(late_arrival[e], p)
+        if after <= horizon:
+            need[(tick + after) % slots] += 1
+    most = need.max()
+    if most > q_req.shape[1]:  # grow, never drop
+        capacity = max(most, 2 * q_req.shape[1])
+        q_req, q_resp, q_sent = _grown(q_req, capacity), _grown(q_resp, capacity), _grown(q_sent, capacity)
+    for i in range(late_offsets.shape[0] - 1):
+        for e in range(late_offsets[i], late_offsets[i + 1]):
+            after = late_ticks(late_arrival[e], p)
+            if after > horizon:
+                continue
+            slot = (tick + after) % slots
+            c = q_count[slot]
+            q_req[slot, c] = i
+            q_resp[slot, c] = late_from[e]
+            q_sent[slot, c] = tick
+            q_count[slot] = c + 1
+    return q_req, q_resp, q_sent, q_count
+
+
+@njit(cache=True)
+def release_due_lists(queue, tick, n):
+    """The responses heard at ``tick`` as CSR over requesters (offsets int64[n + 1], responder,
+    sent), each requester's in the order held; empties the slot."""
+    q_req, q_resp, q_sent, q_count = queue
+    slot = tick % q_req.shape[0]
+    c = q_count[slot]
+    offsets = np.zeros(n + 1, dtype=np.int64)
+    for e in range(c):
+        offsets[q_req[slot, e] + 1] += 1
+    for i in range(n):
+        offsets[i + 1] += offsets[i]
+    fill = offsets[:-1].copy()
+    responder = np.empty(c, dtype=np.int64)
+    sent = np.empty(c, dtype=np.int64)
+    for e in range(c):  # a counting sort by requester, stable
+        i = q_req[slot, e]
+        responder[fill[i]] = q_resp[slot, e]
+        sent[fill[i]] = q_sent[slot, e]
+        fill[i] += 1
+    q_count[slot] = 0
+    return offsets, responder, sent

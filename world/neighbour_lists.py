@@ -1,12 +1,19 @@
 """Who hears whom this tick, found with cell lists: world.network.known_neighbours in O(n).
 
-On the disc radio a message can only reach robots within ``cr``, so instead of testing all
-n (n - 1) ordered pairs, each robot's candidates come from its own and the eight surrounding
-cells of side ``cr`` (metrics.cells), in ascending id order, and each candidate within ``cr``
-goes through exactly the steps of known_neighbours: the same draws of the same messages, the
-same counters, the same outcome (tests/world/test_neighbour_lists.py). What a robot hears on
-time comes back as a list per robot (CSR) instead of a row of an n x n table. The soft radio
-lets every pair try, so it has no local form: callers keep known_neighbours for it.
+A message can only reach robots within the radio's reach (world.network.radio_reach: ``cr`` on
+the disc radio), so instead of testing all n (n - 1) ordered pairs, each robot's candidates
+come from its own and the eight surrounding cells of side the reach (metrics.cells), in
+ascending id order, and each candidate within it goes through exactly the steps of
+known_neighbours: the same draws of the same messages (counter-based: keyed by tick, sender,
+receiver and kind, so which pairs are drawn and in what order changes no outcome), the same
+counters, the same outcome (tests/world/test_neighbour_lists.py). What a robot hears on time
+comes back as a list per robot (CSR) instead of a row of an n x n table, and on request the
+late responses too (for the robots' memory, world.inflight).
+
+On the soft radio every pair may hear each other; the reach is where the reception probability
+falls below world.network.SOFT_EPSILON. A request to a robot beyond it is counted sent and lost
+without its draws: known_neighbours would lose it too unless its reception draw fell below that
+probability (tests/world/test_local_step.py checks that no such draw occurs in its runs).
 """
 
 from __future__ import annotations
@@ -15,24 +22,36 @@ import numpy as np
 from numba import njit
 
 from metrics.cells import partners_within
-from world.network import SENT_REQUESTS, SENT_RESPONSES, request_fate, response_fate
+from world.network import LOST_REQUESTS, SENT_REQUESTS, SENT_RESPONSES, SOFT, radio_reach, request_fate, response_fate
 
 
 @njit(cache=True)
-def heard_lists(pos, grid, bad, key, tick, p, table, counters):
-    """(offsets int64[n + 1], heard int64[...]): robot i hears, by its decision point this
-    tick, the responses of heard[offsets[i]:offsets[i + 1]] (ascending ids), as
-    known_neighbours(...)[i] says on the disc radio; counters incremented alike.
+def reach_lists(pos, grid, bad, key, tick, p, table, counters, late):
+    """(offsets, heard, late_offsets, late_from, late_arrival), CSR over robots: robot i hears by
+    its decision point the responses of heard[offsets[i]:offsets[i + 1]] (ascending ids), as
+    known_neighbours(...)[i] says; with ``late``, the responses that reach it after that point
+    come from late_from[late_offsets[i]:late_offsets[i + 1]] (ascending), arriving late_arrival
+    seconds after the tick start (known_neighbours' arrival[i, j]; empty lists without it).
+    Counters incremented alike.
 
-    pos: float[n, 2]; grid: metrics.cells.build_grid(pos, reach >= cr); bad: link states after
-    advance_links (bool[n, n], read only on a bursty model: any shape, e.g. [0, 0], otherwise);
-    table: world.network.delay_table.
+    pos: float[n, 2]; grid: metrics.cells.build_grid(pos, reach >= radio_reach(p)); bad: link
+    states after advance_links (bool[n, n], read only on a bursty model: any shape, e.g. [0, 0],
+    otherwise); table: world.network.delay_table.
     """
     n = pos.shape[0]
-    offsets, near = partners_within(pos, pos, grid, p.comm_radius * p.comm_radius, False, False)
+    reach = radio_reach(p)
+    offsets, near = partners_within(pos, pos, grid, reach * reach, False, False)
+    if p.radio == SOFT:  # every other pair: sent, and lost beyond the reach (near holds i itself)
+        beyond = n * (n - 1) - (near.shape[0] - n)
+        counters[SENT_REQUESTS] += beyond
+        counters[LOST_REQUESTS] += beyond
     heard = np.empty(near.shape[0], dtype=np.int64)
     out = np.zeros(n + 1, dtype=np.int64)
+    late_out = np.zeros(n + 1, dtype=np.int64)
+    late_from = np.empty(near.shape[0] if late else 0, dtype=np.int64)
+    late_arrival = np.empty(near.shape[0] if late else 0)
     used = 0
+    held = 0
     for i in range(n):
         for q in range(offsets[i], offsets[i + 1]):
             j = near[q]
@@ -45,9 +64,22 @@ def heard_lists(pos, grid, bad, key, tick, p, table, counters):
                 used += 1
                 continue
             delay = request_fate(pos, p.bursty and bad[i, j], key, tick, i, j, p, table, counters)
-            if delay < np.inf and response_fate(pos, p.bursty and bad[j, i], key, tick, j, i, delay, p,
-                                                table, counters) <= p.decision_time:
-                heard[used] = j
-                used += 1
+            if delay < np.inf:
+                arrival = response_fate(pos, p.bursty and bad[j, i], key, tick, j, i, delay, p, table, counters)
+                if arrival <= p.decision_time:
+                    heard[used] = j
+                    used += 1
+                elif late and arrival < np.inf:
+                    late_from[held] = j
+                    late_arrival[held] = arrival
+                    held += 1
         out[i + 1] = used
-    return out, heard[:used]
+        late_out[i + 1] = held
+    return out, heard[:used], late_out, late_from[:held], late_arrival[:held]
+
+
+@njit(cache=True)
+def heard_lists(pos, grid, bad, key, tick, p, table, counters):
+    """(offsets int64[n + 1], heard int64[...]): reach_lists' on-time lists alone."""
+    offsets, heard, _, _, _ = reach_lists(pos, grid, bad, key, tick, p, table, counters, False)
+    return offsets, heard

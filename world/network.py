@@ -225,6 +225,21 @@ def reception_probability(distance, p) -> float:
     return 1.0 / (1.0 + math.exp((distance - p.comm_radius) / p.radio_width))
 
 
+# The soft radio's reach for the engine's local step: beyond radio_reach a message is received
+# with probability below SOFT_EPSILON, so the local step treats it as lost without drawing.
+SOFT_EPSILON = 1e-9
+
+
+@njit(cache=True, inline="always")
+def radio_reach(p) -> float:
+    """The distance beyond which a message is not received: ``cr`` on the disc radio (exactly);
+    on the soft radio where reception_probability falls to SOFT_EPSILON, cr + w ln(1/eps - 1)
+    = cr + 20.72 w (92.2 m at cr = 30, w = 3): every pair farther apart has a smaller chance."""
+    if p.radio == SOFT:
+        return p.comm_radius + p.radio_width * math.log(1.0 / SOFT_EPSILON - 1.0)
+    return p.comm_radius
+
+
 @njit(cache=True, inline="always")
 def in_reach(pos, i, j, p) -> bool:
     """Whether a message from i can reach j at all: within cr (disc) or always (soft)."""

@@ -2,7 +2,10 @@
 sensed targets, counters and forces, and whole runs equal bit for bit (observation and coverage
 series, counters, every recorded position), on random layouts at several n, robots exactly on
 cell edges, pairs exactly at cr and robot-target pairs exactly at sr, for every strategy on
-perfect, lossy, late, bursty and delay-table disc networks."""
+perfect, lossy, late, bursty and delay-table disc networks; and with memory (1, 3, 10: the
+reports and the late queue as lists), extrapolation, forget_unanswered, predictive tracking and
+the soft radio (its pairs beyond world.network.radio_reach never drawn: no message of the
+all-pairs runs over such a pair is received, or the counters would differ)."""
 
 import subprocess
 import sys
@@ -15,8 +18,21 @@ from metrics.observation import sensed_targets
 from swarm.control import control_force, control_params
 from world.config import Scenario, scenario_from_dict
 from world.engine import World, initial_world, local_step_applies, run_ideal, run_worlds
+from world.inflight import empty_late_lists, empty_queue, hold_late, hold_late_lists, release_due, release_due_lists
 from world.local_step import LOCAL_MIN_N, local_force, local_lists, observed_rows_needed
-from world.network import COUNTER_NAMES, advance_links, delay_table, known_neighbours, network_params
+from world.network import (
+    COUNTER_NAMES,
+    REQUEST,
+    REQUEST_RADIO,
+    SOFT_EPSILON,
+    advance_links,
+    delay_table,
+    known_neighbours,
+    network_params,
+    radio_reach,
+    reception_probability,
+)
+from world.seeding import draw
 
 NETWORKS = {
     "perfect": {},
@@ -136,20 +152,147 @@ def test_which_runs_take_the_local_step():
     big = Scenario(robots=LOCAL_MIN_N, targets=LOCAL_MIN_N)
     assert local_step_applies(big) and not local_step_applies(big.replace(robots=LOCAL_MIN_N - 1))
     assert local_step_applies(big.replace(network=scenario_from_dict({"network": {"loss": 0.2}}).network))
+    assert local_step_applies(big.replace(memory=2))
+    assert local_step_applies(big.replace(network=scenario_from_dict({"network": {"radio": "soft"}}).network))
     assert not local_step_applies(big, estimates=True)
-    assert not local_step_applies(big.replace(memory=2))
-    assert not local_step_applies(big.replace(network=scenario_from_dict({"network": {"radio": "soft"}}).network))
-    # where it does not apply, cells=True changes nothing: the all-pairs step runs
-    s = Scenario(robots=12, targets=12, memory=2, trials=2, duration=20.0)
-    assert_same_run(run_ideal(s, record=True, cells=True), run_ideal(s, record=True, cells=False), "memory 2")
+    assert not local_step_applies(big.replace(memory=2), cells=False)
 
 
-def test_a_large_swarm_holds_no_table_of_all_pairs():
-    """n = m = 20,000 on a lossy network: one n x n table of bools would be 400 MB; the local
-    step's memory grows with n only (peak resident memory of a fresh process, before and after)."""
+# Memory, extrapolation, the forget rule, latency (both delay models), bursts and the soft radio,
+# each with something late, lost or beyond cr to remember.
+MEMORY_CASES = {
+    "memory 1, late": {"memory": 1, "network": {"latency": 0.2, "jitter": 0.4}},
+    "memory 3, loss 0.3": {"memory": 3, "network": {"loss": 0.3}},
+    "memory 3, exponential delays, extrapolation": {
+        "memory": 3, "extrapolate": True,
+        "network": {"loss": 0.1, "latency": 0.1, "jitter": 0.4, "delay_model": "exponential"}},
+    "memory 3, forget_unanswered": {"memory": 3, "forget_unanswered": True,
+                                    "network": {"loss": 0.2, "latency": 0.2, "jitter": 0.3}},
+    "memory 10, bursty, late": {"memory": 10, "extrapolate": True, "network": {
+        "burst": {"p_good_to_bad": 0.2, "p_bad_to_good": 0.3}, "latency": 0.2, "jitter": 0.2}},
+    "memory 10, delay table, forget": {"memory": 10, "forget_unanswered": True,
+                                       "network": {"delay_table": [0.0, 0.1, 0.3, 0.6], "loss": 0.1}},
+    "soft radio": {"network": {"radio": "soft"}},
+    "soft radio, memory 3, late, lossy": {"memory": 3, "extrapolate": True, "network": {
+        "radio": "soft", "radio_width": 5.0, "loss": 0.1, "latency": 0.2, "jitter": 0.3,
+        "delay_model": "exponential"}},
+}
+ALL_STRATEGIES = [*STRATEGIES, "random"]
+
+
+@pytest.mark.parametrize("case", MEMORY_CASES)
+@pytest.mark.parametrize("strategy", ALL_STRATEGIES)
+def test_runs_with_memory_and_the_soft_radio_are_those_of_all_pairs_bit_for_bit(strategy, case):
+    fields = MEMORY_CASES[case]
+    for n in (7, 30):
+        s = scenario_from_dict({"robots": n, "targets": n + 3, "density": 12, "strategy": strategy,
+                                "trials": 2, "duration": 30.0, "seed": n, **fields})
+        local, all_pairs = run_ideal(s, record=True, cells=True), run_ideal(s, record=True, cells=False)
+        assert_same_run(local, all_pairs, (strategy, case, n))
+        if "latency" in fields["network"]:
+            assert all_pairs.messages["responses_late"].sum() > all_pairs.messages["responses_too_old"].sum()
+    if strategy == "ldrt" and fields.get("memory", 0) > 0:  # what the memory keeps changes the run
+        forgetful = run_ideal(s.replace(memory=0, extrapolate=False, forget_unanswered=False), record=True,
+                              cells=True)
+        assert forgetful.robot_positions.tobytes() != local.robot_positions.tobytes()
+
+
+@pytest.mark.parametrize("memory", [0, 3])
+def test_predictive_tracking_on_the_local_step_is_that_of_all_pairs(memory):
+    for network in ({"loss": 0.3, "latency": 0.2, "jitter": 0.4}, {"radio": "soft"}, {}):
+        s = scenario_from_dict({"robots": 30, "targets": 40, "density": 12, "strategy": "acmommt",
+                                "predictive_tracking": True, "memory": memory, "trials": 2, "duration": 40.0,
+                                "network": network})
+        local, all_pairs = run_ideal(s, record=True, cells=True), run_ideal(s, record=True, cells=False)
+        assert_same_run(local, all_pairs, (memory, network))
+        plain = run_ideal(s.replace(predictive_tracking=False), record=True, cells=True)
+        assert plain.robot_positions.tobytes() != local.robot_positions.tobytes()
+
+
+@pytest.mark.parametrize("fields", [
+    {"memory": 3, "forget_unanswered": True, "extrapolate": True,
+     "network": {"loss": 0.2, "latency": 0.1, "jitter": 0.5, "delay_model": "exponential"}},
+    {"memory": 3, "strategy": "acmommt", "predictive_tracking": True,
+     "network": {"radio": "soft", "loss": 0.1, "latency": 0.2, "jitter": 0.3}},
+])
+def test_three_hundred_robots_with_memory_on_the_local_step_are_those_of_all_pairs(fields):
+    s = scenario_from_dict({"robots": 300, "targets": 300, "density": 12, "trials": 1, "duration": 25.0,
+                            "seed": 11, **fields})
+    assert local_step_applies(s)
+    assert_same_run(run_ideal(s, record=True), run_ideal(s, record=True, cells=False), fields)
+
+
+def test_the_soft_radio_reach_is_where_reception_falls_below_epsilon():
+    p = network_params(scenario_from_dict({"network": {"radio": "soft", "radio_width": 3.0}}))
+    reach = radio_reach(p)
+    assert reach == pytest.approx(30.0 + 3.0 * np.log(1e9 - 1.0))  # 92.2 m
+    assert reception_probability(reach, p) == pytest.approx(SOFT_EPSILON, rel=1e-6)
+    assert all(reception_probability(reach + d, p) < SOFT_EPSILON for d in (1e-6, 1.0, 10.0, 1000.0))
+    disc = network_params(Scenario())
+    assert radio_reach(disc) == disc.comm_radius
+
+
+@pytest.mark.parametrize("case", ["soft radio", "soft radio, memory 3, late, lossy"])
+def test_no_request_beyond_the_soft_reach_is_received_in_the_test_runs(case):
+    """The draws the local step skips: every request between robots beyond radio_reach in the
+    all-pairs runs above (recorded positions of each tick) is lost, by its loss draw or its
+    reception draw, as the local step counts it."""
+    beyond = 0
+    for n in (7, 30):
+        s = scenario_from_dict({"robots": n, "targets": n + 3, "density": 12, "trials": 2, "duration": 30.0,
+                                "seed": n, **MEMORY_CASES[case]})
+        p = network_params(s)
+        reach = radio_reach(p)
+        run = run_ideal(s, record=True, cells=False)
+        for trial in range(s.trials):
+            key = np.uint64(initial_world(s, trial).network_key)
+            for t in range(s.steps):
+                pos = run.robot_positions[trial, t]
+                d = np.sqrt(((pos[:, None, :] - pos[None, :, :]) ** 2).sum(axis=2))
+                for i, j in zip(*np.nonzero(d > reach), strict=True):
+                    beyond += 1
+                    lost = p.loss > 0.0 and draw(key, t, i, j, REQUEST) < p.loss
+                    assert lost or draw(key, t, i, j, REQUEST_RADIO) >= reception_probability(d[i, j], p)
+    assert beyond > 1000  # the arena is wider than the reach: many pairs were never drawn
+
+
+def test_the_late_queue_as_lists_holds_what_the_table_holds_and_grows():
+    s = scenario_from_dict({"robots": 2, "memory": 4, "network": {"latency": 0.3, "jitter": 2.0}})
+    p, horizon, n = network_params(s), 4, 40
+    rng = np.random.default_rng(2)
+    q_sent, q_delay = empty_queue(n, horizon)
+    queue = empty_late_lists(horizon, 1)  # far too small: it has to grow
+    for t in range(30):
+        pairs = rng.integers(0, n, (300, 2))
+        pairs = pairs[pairs[:, 0] != pairs[:, 1]]
+        pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
+        arrival = rng.uniform(0.5, 5.0, len(pairs))
+        offsets = np.searchsorted(pairs[:, 0], np.arange(n + 1)).astype(np.int64)
+        sent, unused = np.full((n, n), -1, dtype=np.int64), np.zeros((n, n))
+        heard = release_due(q_sent, q_delay, t, sent, unused)
+        due_at, due_from, due_sent = release_due_lists(queue, t, n)
+        listed = np.full((n, n), -1, dtype=np.int64)
+        for i in range(n):
+            for e in range(due_at[i], due_at[i + 1]):
+                listed[i, due_from[e]] = max(listed[i, due_from[e]], due_sent[e])
+        assert np.array_equal(listed, sent), t
+        assert len(due_from) >= heard
+        for (i, j), a in zip(pairs, arrival, strict=True):
+            hold_late(q_sent, q_delay, i, j, t, a, horizon, p)
+        queue = hold_late_lists(queue, offsets, np.ascontiguousarray(pairs[:, 1]), arrival, t, horizon, p)
+    assert queue[0].shape[1] > 100
+
+
+@pytest.mark.parametrize("fields", ["'network': {'loss': 0.2}",
+                                    "'memory': 3, 'network': {'loss': 0.2, 'latency': 0.3, 'jitter': 0.4}",
+                                    "'memory': 3, 'network': {'radio': 'soft'}"])
+def test_a_large_swarm_holds_no_table_of_all_pairs(fields):
+    """n = m = 20,000 on a lossy network (with memory and latency, and on the soft radio): one
+    n x n table of bools would be 400 MB; the local step's memory grows with n only (peak resident
+    memory of a fresh process, before and after)."""
     code = ("import resource; from world.config import scenario_from_dict; from world.engine import run_ideal;"
-            "s = scenario_from_dict({'robots': 20000, 'targets': 20000, 'density': 12, 'duration': 2.0,"
-            " 'network': {'loss': 0.2}});"
+            "s = scenario_from_dict({'robots': 20000, 'targets': 20000, 'density': 12, 'duration': 4.0,"
+            f" {fields}}});"
             "run_ideal(s.replace(robots=100, targets=100));"
             "before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss;"
             "r = run_ideal(s, coverage=False);"
