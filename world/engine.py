@@ -11,8 +11,9 @@ what the network does to LDRT's inputs: neighbours used against neighbours in ra
 density weights c_R, c_T (eqs. 3-7) against the ones a robot would compute knowing every
 robot in range (ESTIMATE_NAMES).
 
-For large swarms (world.local_step) who hears whom and who senses what come as lists from
-cell lists instead of n x n and n x m tables, with the same numbers bit for bit. This module
+For large swarms (world.local_step) who hears whom, who senses what and what each robot
+remembers come as lists from cell lists instead of n x n and n x m tables, with the same
+numbers bit for bit. This module
 owns only the loop, the initial state and the tick's three phases over an explicit state
 (TickState: sense_tick, a force per robot, move_tick), which the learning environment
 (learn.batch) steps too; every equation lives in the modules above, which the networked broker
@@ -310,7 +311,9 @@ def sense_tick(st, t, key, leg_steps, cp, npar, table, mp, counters, local, obse
     """Phase 1 of tick t: the links advance, this tick's responses (and late ones) reach the
     robots' memories, the robots sense the targets, the search headings follow the leg and
     the wall rule. Returns the local step's lists (heard_offsets, heard, sensed_offsets,
-    sensed; stand-ins on the all-pairs step) and A-CMOMMT's observed scratch (regrown if needed)."""
+    sensed; stand-ins on the all-pairs step) and A-CMOMMT's observed scratch (regrown if needed).
+    ``local``: world.local_step's lists of this tick, for memory 0 on the disc radio without
+    predictive tracking only (its memory lists are simulate_trial's alone)."""
     direct = _direct(mp, npar)
     horizon = mp.horizon
     observes = st.hist_sensed.shape[0] > 0
@@ -426,6 +429,9 @@ def simulate_trial(robot_pos, robot_vel, robot_heading, robot_turn, target_pos, 
     queue = empty_late_lists(horizon, 64 if remembers and horizon > 0 else 0)  # grows as needed
     scratch = memory_scratch(n if remembers else 0, m if remembers else 0, 0, cp)
     most_rows = 0
+    mem_at, mem_from, mem_tick, mem_answered = memory
+    ring_at, ring_targets = ring
+    nbr_m, tgt_m, valid_m, columns, marks, own, observed_m, reporter, reported = scratch
     est = np.zeros((n, 2))
     mask = np.zeros(n, dtype=np.bool_)
     if record:
@@ -446,6 +452,9 @@ def simulate_trial(robot_pos, robot_vel, robot_heading, robot_turn, target_pos, 
             if most > most_rows:  # the gathered rows of the longest list
                 most_rows = 2 * most
                 scratch = memory_scratch(n, m, most_rows, cp)
+            mem_at, mem_from, mem_tick, mem_answered = memory
+            ring_at, ring_targets = ring
+            nbr_m, tgt_m, valid_m, columns, marks, own, observed_m, reporter, reported = scratch
         elif local:
             heard_at, heard, sensed_at, sensed_list = local_lists(robot_pos, target_pos, bad, key, t, npar, table,
                                                                   counters, cp.sensing_radius)
@@ -466,8 +475,10 @@ def simulate_trial(robot_pos, robot_vel, robot_heading, robot_turn, target_pos, 
         for i in range(n):
             search_heading[i] = search_heading_at_wall(search_heading[i], robot_pos[i, 0], robot_pos[i, 1], cp)
             if remembers:  # _neighbours and _observed_rows on the lists, the same call on the gathered rows
-                fx, fy = memory_force(i, t, robot_pos, robot_vel, target_pos, memory, hist_pos, hist_vel, ring,
-                                      sensed_at, sensed_list, search_heading[i], cp, mp, scratch)
+                fx, fy = memory_force(i, t, robot_pos, robot_vel, target_pos, mem_at, mem_from, mem_tick,
+                                      mem_answered, hist_pos, hist_vel, ring_at, ring_targets, sensed_at, sensed_list,
+                                      search_heading[i], cp, mp, nbr_m, tgt_m, valid_m, columns, marks, own,
+                                      observed_m, reporter, reported)
             elif local:  # the same call on the gathered rows
                 fx, fy = local_force(i, robot_pos, robot_vel, target_pos, heard_at, heard, sensed_at, sensed_list,
                                      search_heading[i], cp, nbr, tgt, observed, valid)

@@ -234,7 +234,7 @@ def remember_tick(robot_pos, target_pos, bad, key, tick, npar, table, counters, 
     horizon = mp.horizon
     grid = build_grid(robot_pos, radio_reach(npar))
     heard_offsets, heard, late_offsets, late_from, late_arrival = reach_lists(
-        robot_pos, grid, bad, key, tick, npar, table, counters, horizon > 0)
+        robot_pos, grid, bad, key, tick, npar, table, counters, horizon > 0, False)
     if horizon > 0:
         due_offsets, due_from, due_sent = release_due_lists(queue, tick, n)
     else:
@@ -263,15 +263,16 @@ def memory_scratch(n, m, most, cp):
 
 
 @njit(inline="always")
-def memory_force(i, tick, robot_pos, robot_vel, target_pos, memory, hist_pos, hist_vel, ring, sensed_offsets,
-                 sensed, search_heading, cp, mp, scratch):
-    """Robot i's control_force from its memory list (remember_tick): swarm.memory.estimate and
-    forgets on each report in ascending responder order (a forgotten one gets sent NEVER), the
-    counted ones gathered as neighbour rows; the target columns its sensed targets and, with
-    predictive tracking, every target a counted report says its sender observed (ascending);
-    the observed rows from the ring (A-CMOMMT). scratch: memory_scratch(n, m, most, cp)."""
-    nbr, tgt, valid, columns, marks, own, observed, reporter, reported = scratch
-    offsets, responder, sent, answered = memory
+def memory_force(i, tick, robot_pos, robot_vel, target_pos, offsets, responder, sent, answered, hist_pos, hist_vel,
+                 ring_offsets, ring_targets, sensed_offsets, sensed, search_heading, cp, mp,
+                 nbr, tgt, valid, columns, marks, own, observed, reporter, reported):
+    """Robot i's control_force from its memory list (remember_tick's memory: offsets, responder,
+    sent, answered): swarm.memory.estimate and forgets on each report in ascending responder
+    order (a forgotten one gets sent NEVER), the counted ones gathered as neighbour rows; the
+    target columns its sensed targets and, with predictive tracking, every target a counted
+    report says its sender observed (ascending); the observed rows from the ring (A-CMOMMT).
+    nbr ... reported: memory_scratch(n, m, most, cp), passed one by one (a tuple unpacked per
+    robot would cost reference counts)."""
     slots = hist_pos.shape[0]
     ox = robot_pos[i, 0]
     oy = robot_pos[i, 1]
@@ -296,7 +297,6 @@ def memory_force(i, tick, robot_pos, robot_vel, target_pos, memory, hist_pos, hi
     u = q
     for b in range(q):
         columns[b] = sensed[s0 + b]
-    ring_offsets, ring_targets = ring
     reads = ring_offsets.shape[0] > 0  # what each report said its sender observed (A-CMOMMT)
     if reads:  # marks: -2 sensed, -3 reported only, then the column's place
         for b in range(q):

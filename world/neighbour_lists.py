@@ -21,18 +21,18 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from metrics.cells import partners_within
+from metrics.cells import cell_of
 from world.network import LOST_REQUESTS, SENT_REQUESTS, SENT_RESPONSES, SOFT, radio_reach, request_fate, response_fate
 
 
 @njit(cache=True)
-def reach_lists(pos, grid, bad, key, tick, p, table, counters, late):
+def reach_lists(pos, grid, bad, key, tick, p, table, counters, late, ordered):
     """(offsets, heard, late_offsets, late_from, late_arrival), CSR over robots: robot i hears by
-    its decision point the responses of heard[offsets[i]:offsets[i + 1]] (ascending ids), as
-    known_neighbours(...)[i] says; with ``late``, the responses that reach it after that point
-    come from late_from[late_offsets[i]:late_offsets[i + 1]] (ascending), arriving late_arrival
-    seconds after the tick start (known_neighbours' arrival[i, j]; empty lists without it).
-    Counters incremented alike.
+    its decision point the responses of heard[offsets[i]:offsets[i + 1]] (ascending ids if
+    ``ordered``, else in the grid's order), as known_neighbours(...)[i] says; with ``late``, the
+    responses that reach it after that point come from late_from[late_offsets[i]:late_offsets[i
+    + 1]] (in the grid's order), arriving late_arrival seconds after the tick start
+    (known_neighbours' arrival[i, j]; empty lists without it). Counters incremented alike.
 
     pos: float[n, 2]; grid: metrics.cells.build_grid(pos, reach >= radio_reach(p)); bad: link
     states after advance_links (bool[n, n], read only on a bursty model: any shape, e.g. [0, 0],
@@ -40,46 +40,76 @@ def reach_lists(pos, grid, bad, key, tick, p, table, counters, late):
     """
     n = pos.shape[0]
     reach = radio_reach(p)
-    offsets, near = partners_within(pos, pos, grid, reach * reach, False, False)
-    if p.radio == SOFT:  # every other pair: sent, and lost beyond the reach (near holds i itself)
-        beyond = n * (n - 1) - (near.shape[0] - n)
-        counters[SENT_REQUESTS] += beyond
-        counters[LOST_REQUESTS] += beyond
-    heard = np.empty(near.shape[0], dtype=np.int64)
+    r2 = reach * reach
+    x0, y0, side, nx, ny, start, items, xs, ys = grid
+    # Each robot's candidates: the 3 x 3 cells around its own (metrics.cells), in the grid's
+    # order: the draws are keyed by pair, so the order changes no outcome, and only what is
+    # heard is sorted. As many slots as candidates (a bound known before the search).
+    candidates = 0
+    for i in range(n):
+        c = cell_of(pos[i, 0], pos[i, 1], x0, y0, side, nx, ny)
+        cx, cy = c % nx, c // nx
+        for gy in range(max(cy - 1, 0), min(cy + 2, ny)):
+            candidates += start[gy * nx + min(cx + 2, nx)] - start[gy * nx + max(cx - 1, 0)]
+    heard = np.empty(candidates, dtype=np.int64)
     out = np.zeros(n + 1, dtype=np.int64)
     late_out = np.zeros(n + 1, dtype=np.int64)
-    late_from = np.empty(near.shape[0] if late else 0, dtype=np.int64)
-    late_arrival = np.empty(near.shape[0] if late else 0)
+    late_from = np.empty(candidates if late else 0, dtype=np.int64)
+    late_arrival = np.empty(candidates if late else 0)
     used = 0
     held = 0
+    within = 0
     for i in range(n):
-        for q in range(offsets[i], offsets[i + 1]):
-            j = near[q]
-            if j == i:
-                continue
-            if p.perfect:  # nothing to draw (the paper's network)
-                counters[SENT_REQUESTS] += 1
-                counters[SENT_RESPONSES] += 1
-                heard[used] = j
-                used += 1
-                continue
-            delay = request_fate(pos, p.bursty and bad[i, j], key, tick, i, j, p, table, counters)
-            if delay < np.inf:
-                arrival = response_fate(pos, p.bursty and bad[j, i], key, tick, j, i, delay, p, table, counters)
-                if arrival <= p.decision_time:
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        c = cell_of(xi, yi, x0, y0, side, nx, ny)
+        cx, cy = c % nx, c // nx
+        lo = used
+        for gy in range(max(cy - 1, 0), min(cy + 2, ny)):
+            row = gy * nx
+            for q in range(start[row + max(cx - 1, 0)], start[row + min(cx + 2, nx)]):
+                j = items[q]
+                dx = xs[q] - xi  # world.network.within_range's expression
+                dy = ys[q] - yi
+                if j == i or dx * dx + dy * dy > r2:
+                    continue
+                within += 1
+                if p.perfect:  # nothing to draw (the paper's network)
+                    counters[SENT_REQUESTS] += 1
+                    counters[SENT_RESPONSES] += 1
                     heard[used] = j
                     used += 1
-                elif late and arrival < np.inf:
-                    late_from[held] = j
-                    late_arrival[held] = arrival
-                    held += 1
+                    continue
+                delay = request_fate(pos, p.bursty and bad[i, j], key, tick, i, j, p, table, counters)
+                if delay < np.inf:
+                    arrival = response_fate(pos, p.bursty and bad[j, i], key, tick, j, i, delay, p, table,
+                                            counters)
+                    if arrival <= p.decision_time:
+                        heard[used] = j
+                        used += 1
+                    elif late and arrival < np.inf:
+                        late_from[held] = j
+                        late_arrival[held] = arrival
+                        held += 1
+        if ordered:
+            for a in range(lo + 1, used):  # insertion sort: a robot hears few
+                v = heard[a]
+                b = a
+                while b > lo and heard[b - 1] > v:
+                    heard[b] = heard[b - 1]
+                    b -= 1
+                heard[b] = v
         out[i + 1] = used
         late_out[i + 1] = held
+    if p.radio == SOFT:  # every other pair: sent, and lost beyond the reach
+        beyond = n * (n - 1) - within
+        counters[SENT_REQUESTS] += beyond
+        counters[LOST_REQUESTS] += beyond
     return out, heard[:used], late_out, late_from[:held], late_arrival[:held]
 
 
 @njit(cache=True)
 def heard_lists(pos, grid, bad, key, tick, p, table, counters):
-    """(offsets int64[n + 1], heard int64[...]): reach_lists' on-time lists alone."""
-    offsets, heard, _, _, _ = reach_lists(pos, grid, bad, key, tick, p, table, counters, False)
+    """(offsets int64[n + 1], heard int64[...]): reach_lists' on-time lists alone, ascending."""
+    offsets, heard, _, _, _ = reach_lists(pos, grid, bad, key, tick, p, table, counters, False, True)
     return offsets, heard

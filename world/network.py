@@ -263,15 +263,34 @@ def link_fate(pos, link_bad, key, tick, sender, receiver, kind, p):
     return delivered, delay
 
 
+# reception_probability's bounds 2, 5 and 10 widths beyond cr, 1 / (1 + e^k), each raised by a
+# relative 1e-9, far above the rounding of the exponential and the division: a draw at or above
+# the bound of its distance is not received, whatever the last bits of the probability.
+_TAIL_2 = 1.0 / (1.0 + math.exp(2.0)) * (1.0 + 1e-9)
+_TAIL_5 = 1.0 / (1.0 + math.exp(5.0)) * (1.0 + 1e-9)
+_TAIL_10 = 1.0 / (1.0 + math.exp(10.0)) * (1.0 + 1e-9)
+
+
 @njit(cache=True, inline="always")
 def received(u, distance, p) -> bool:
-    """u < reception_probability(distance), without the exponential where its sign decides:
-    the probability is >= 1/2 within cr and <= 1/2 beyond (exactly, in floating point too)."""
+    """u < reception_probability(distance), without the exponential where the answer is sure:
+    the probability is >= 1/2 within cr and <= 1/2 beyond (exactly, in floating point too), and
+    below the bounds above 2, 5 and 10 widths beyond cr."""
     if distance <= p.comm_radius:
         if u < 0.5:
             return True
     elif u >= 0.5:
         return False
+    else:
+        beyond = distance - p.comm_radius
+        if beyond >= 10.0 * p.radio_width:
+            if u >= _TAIL_10:
+                return False
+        elif beyond >= 5.0 * p.radio_width:
+            if u >= _TAIL_5:
+                return False
+        elif beyond >= 2.0 * p.radio_width and u >= _TAIL_2:
+            return False
     return u < reception_probability(distance, p)
 
 
