@@ -252,13 +252,13 @@ def remember_tick(robot_pos, target_pos, bad, key, tick, npar, table, counters, 
 @njit(cache=True)
 def memory_scratch(n, m, most, cp):
     """(nbr float[n, 2], tgt float[m, 2], valid bool[max(n, m)] all True, columns int64[m],
-    marks int64[m] of -1, sensed bool[m], observed bool[most * m], reporter int64[n], reported
-    int64[n]): memory_force's scratch for lists of at most ``most`` reports (observed: A-CMOMMT's
-    and Local's only)."""
+    marks int64[m] of -1, sensed bool[m], observed bool[most, m] (A-CMOMMT's and Local's only,
+    else [0, 0]), reporter int64[n], reported int64[n]): memory_force's scratch for lists of at
+    most ``most`` reports."""
     acmommt = cp.strategy == ACMOMMT or cp.strategy == LOCAL
     return (np.zeros((n, 2)), np.zeros((m, 2)), np.ones(max(n, m), dtype=np.bool_), np.zeros(m, dtype=np.int64),
             np.full(m, -1, dtype=np.int64), np.zeros(m, dtype=np.bool_),
-            np.zeros(most * m if acmommt else 0, dtype=np.bool_), np.zeros(n, dtype=np.int64),
+            np.zeros((most, m) if acmommt else (0, 0), dtype=np.bool_), np.zeros(n, dtype=np.int64),
             np.zeros(n, dtype=np.int64))
 
 
@@ -274,13 +274,17 @@ def memory_force(i, tick, robot_pos, robot_vel, target_pos, offsets, responder, 
     nbr ... reported: memory_scratch(n, m, most, cp), passed one by one (a tuple unpacked per
     robot would cost reference counts)."""
     slots = hist_pos.shape[0]
+    reads = ring_offsets.shape[0] > 0  # what each report said its sender observed (A-CMOMMT)
     ox = robot_pos[i, 0]
     oy = robot_pos[i, 1]
+    now = tick % slots  # a report's slot from its age (at most K < slots): no division per report
     k = 0
     for e in range(offsets[i], offsets[i + 1]):
         j = responder[e]
         s = sent[e]
-        h = s % slots
+        h = now - (tick - s)
+        if h < 0:
+            h += slots
         ok, x, y = estimate(ox, oy, s, hist_pos[h, j, 0], hist_pos[h, j, 1], hist_vel[h, j, 0], hist_vel[h, j, 1],
                             tick, mp)
         if forgets(ok, answered[e], mp):
@@ -289,49 +293,48 @@ def memory_force(i, tick, robot_pos, robot_vel, target_pos, offsets, responder, 
         if ok:
             nbr[k, 0] = x
             nbr[k, 1] = y
-            reporter[k] = j
-            reported[k] = s
+            if reads:
+                reporter[k] = j
+                reported[k] = s
             k += 1
     s0 = sensed_offsets[i]
     q = sensed_offsets[i + 1] - s0
-    u = q
-    for b in range(q):
-        columns[b] = sensed[s0 + b]
-    reads = ring_offsets.shape[0] > 0  # what each report said its sender observed (A-CMOMMT)
-    if reads:  # marks: -2 sensed, -3 reported only, then the column's place
+    if not reads:  # the robot's sensed targets alone (Local's rows stay False: it weighs nothing by them)
         for b in range(q):
-            marks[columns[b]] = -2
-        if cp.predictive_tracking:  # the others' targets too (placed at their reporters' mean)
-            for a in range(k):
-                slot = reported[a] % ring_offsets.shape[0]
-                for e in range(ring_offsets[slot, reporter[a]], ring_offsets[slot, reporter[a] + 1]):
-                    l = ring_targets[slot, e]
-                    if marks[l] == -1:
-                        marks[l] = -3
-                        columns[u] = l
-                        u += 1
-            _sort(columns, 0, u)  # ascending columns, as the all-pairs call reads them
-        for b in range(u):
-            own[b] = marks[columns[b]] == -2
-            marks[columns[b]] = b
+            l = sensed[s0 + b]
+            tgt[b, 0] = target_pos[l, 0]
+            tgt[b, 1] = target_pos[l, 1]
+        return _control_force_inlined(robot_pos[i], robot_vel[i], nbr[:k], valid[:k], observed[:k, :q], tgt[:q],
+                                      valid[:q], search_heading, cp)
+    u = q
+    for b in range(q):  # marks: -2 sensed, -3 reported only, then the column's place
+        columns[b] = sensed[s0 + b]
+        marks[columns[b]] = -2
+    if cp.predictive_tracking:  # the others' targets too (placed at their reporters' mean)
+        for a in range(k):
+            slot = reported[a] % ring_offsets.shape[0]
+            for e in range(ring_offsets[slot, reporter[a]], ring_offsets[slot, reporter[a] + 1]):
+                l = ring_targets[slot, e]
+                if marks[l] == -1:
+                    marks[l] = -3
+                    columns[u] = l
+                    u += 1
+        _sort(columns, 0, u)  # ascending columns, as the all-pairs call reads them
     for b in range(u):
         l = columns[b]
+        own[b] = marks[l] == -2
+        marks[l] = b
         tgt[b, 0] = target_pos[l, 0]
         tgt[b, 1] = target_pos[l, 1]
-    rows = observed[:k * u].reshape((k, u)) if observed.shape[0] > 0 else observed[:0].reshape((0, 0))
-    if observed.shape[0] > 0:  # A-CMOMMT and Local read it (Local weighs nothing by it)
-        rows[:, :] = False
-        if reads:
-            for a in range(k):
-                slot = reported[a] % ring_offsets.shape[0]
-                for e in range(ring_offsets[slot, reporter[a]], ring_offsets[slot, reporter[a] + 1]):
-                    b = marks[ring_targets[slot, e]]
-                    if b >= 0:
-                        rows[a, b] = True
-            for b in range(u):
-                marks[columns[b]] = -1
-    elif reads:
-        for b in range(u):
-            marks[columns[b]] = -1
-    return _control_force_inlined(robot_pos[i], robot_vel[i], nbr[:k], valid[:k], rows, tgt[:u],
-                                  own[:u] if u > q else valid[:u], search_heading, cp)
+    rows = observed[:k, :u]
+    rows[:, :] = False
+    for a in range(k):
+        slot = reported[a] % ring_offsets.shape[0]
+        for e in range(ring_offsets[slot, reporter[a]], ring_offsets[slot, reporter[a] + 1]):
+            b = marks[ring_targets[slot, e]]
+            if b >= 0:
+                rows[a, b] = True
+    for b in range(u):
+        marks[columns[b]] = -1
+    return _control_force_inlined(robot_pos[i], robot_vel[i], nbr[:k], valid[:k], rows, tgt[:u], own[:u],
+                                  search_heading, cp)

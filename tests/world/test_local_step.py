@@ -232,6 +232,22 @@ def test_the_soft_radio_reach_is_where_reception_falls_below_epsilon():
     assert radio_reach(disc) == disc.comm_radius
 
 
+def test_reception_without_the_exponential_is_the_probability_test():
+    """world.network.received's shortcuts (1/2 at cr, the bounds 2, 5 and 10 widths beyond)
+    decide as u < reception_probability does, at and around every bound."""
+    from world.network import received
+
+    p = network_params(scenario_from_dict({"network": {"radio": "soft", "radio_width": 3.0}}))
+    rng = np.random.default_rng(4)
+    distances = [30.0 + k * 3.0 + e for k in (0.0, 2.0, 5.0, 10.0) for e in (-1e-12, 0.0, 1e-12, 0.5)]
+    distances += list(rng.uniform(0.0, radio_reach(p) + 10.0, 300))
+    for d in distances:
+        prob = reception_probability(d, p)
+        draws = [prob, np.nextafter(prob, 0.0), np.nextafter(prob, 1.0), prob * (1 + 1e-9), 0.5, 0.0]
+        for u in [*draws, *rng.uniform(0.0, 1.0, 50), *rng.uniform(0.0, 2 * prob, 50)]:
+            assert received(u, d, p) == (u < prob), (d, u)
+
+
 @pytest.mark.parametrize("case", ["soft radio", "soft radio, memory 3, late, lossy"])
 def test_no_request_beyond_the_soft_reach_is_received_in_the_test_runs(case):
     """The draws the local step skips: every request between robots beyond radio_reach in the
