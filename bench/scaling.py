@@ -27,7 +27,8 @@ they cross is world.local_step.LOCAL_MIN_N.
 
 ``--features`` times the ideal engine at the given n with the network study's features
 (FEATURES: memory 3 with loss 0.3, the soft radio) beside the disc radio with memory 0, as
-the ideal points are timed, each against the first::
+the ideal points are timed, each against the first, in robot-steps per second and in CPU per
+robot-step (what a step costs, whether the run got one core or two)::
 
     python -m bench.scaling --ideal --networked --features 1000 10000
 """
@@ -237,20 +238,25 @@ def main(argv: list[str] | None = None) -> int:
     features = []
     if args.features:
         print(f"\n| n = m | model | trials x steps | wall (best of {args.repeat}) | CPU of that run | robot-steps/s "
-              f"| against {next(iter(FEATURES))} | load average before |")
-        print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+              f"| against {next(iter(FEATURES))} | CPU per robot-step | against {next(iter(FEATURES))} "
+              "| load average before |")
+        print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for n in args.features:
-        base = None
+        base = base_cpu = None
         for model, fields in FEATURES.items():
             run_ideal(at_density(12, args.density, duration=2.0, **fields), cells=True)  # compile or load it first
             load = os.getloadavg()[0]
             point = {**time_ideal_point(n, args.density, args.seconds, args.repeat, **fields), "model": model,
                      "load": load}
+            # CPU per robot-step beside the rate: on a shared machine a run may get one core or two
+            point["cpu_us_per_robot_step"] = point["cpu_s"] / (n * point["trials"] * point["steps"]) * 1e6
             base = base or point["robot_steps_per_s"]
+            base_cpu = base_cpu or point["cpu_us_per_robot_step"]
             features.append(point)
             print(f"| {n:,} | {model} | {point['trials']} x {point['steps']} | {point['wall_s']:.3f} s | "
                   f"{point['cpu_s']:.3f} s | {point['robot_steps_per_s'] / 1e6:.2f} M | "
-                  f"{point['robot_steps_per_s'] / base:.2f} | {load:.2f} |", flush=True)
+                  f"{point['robot_steps_per_s'] / base:.2f} | {point['cpu_us_per_robot_step']:.2f} us | "
+                  f"{point['cpu_us_per_robot_step'] / base_cpu:.2f} | {load:.2f} |", flush=True)
     if args.networked:
         print("\n| n = m | arena (m) | robots/process | agent processes | ticks | start-up (s) | ticks/s | "
               "broker peak memory (MiB) | load average before |")

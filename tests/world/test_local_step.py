@@ -317,3 +317,27 @@ def test_a_large_swarm_holds_no_table_of_all_pairs(fields):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=300)
     grown_mib = int(out.stdout.strip())
     assert grown_mib < 100, f"the run grew the process by {grown_mib} MiB"
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(240)
+async def test_three_hundred_networked_robots_with_memory_latency_and_the_soft_radio_equal_the_local_step():
+    """The networked engine on its virtual clock (broker and agents over real Zenoh sessions)
+    against run_ideal, which takes the local step at n = 300: memory 3, latency and the soft
+    radio; trajectories, metric series and message counters bit for bit."""
+    from runtime.local import run_in_process
+
+    s = scenario_from_dict({"robots": 300, "targets": 300, "density": 12, "seed": 5, "duration": 40.0,
+                            "memory": 3, "extrapolate": True,
+                            "network": {"radio": "soft", "loss": 0.1, "latency": 0.2, "jitter": 0.3}})
+    assert local_step_applies(s)
+    broker = await run_in_process(s, robots_per_node=50, join_timeout=60.0, step_timeout=120.0)
+    ideal = run_ideal(s, record=True)
+    (trial,) = broker.trials
+    assert trial.robot_positions.tobytes() == ideal.robot_positions[0].tobytes()
+    assert trial.target_positions.tobytes() == ideal.target_positions[0].tobytes()
+    assert trial.observation_series.tobytes() == ideal.observation_series[0].tobytes()
+    assert trial.coverage_series.tobytes() == ideal.coverage_series[0].tobytes()
+    for c, name in enumerate(COUNTER_NAMES):
+        assert int(trial.counters[c]) == int(ideal.messages[name][0]), name
+    assert ideal.messages["responses_late"][0] > ideal.messages["responses_too_old"][0]
