@@ -225,6 +225,21 @@ def reception_probability(distance, p) -> float:
     return 1.0 / (1.0 + math.exp((distance - p.comm_radius) / p.radio_width))
 
 
+# The soft radio's reach for the engine's local step: beyond radio_reach a message is received
+# with probability below SOFT_EPSILON, so the local step treats it as lost without drawing.
+SOFT_EPSILON = 1e-9
+
+
+@njit(cache=True, inline="always")
+def radio_reach(p) -> float:
+    """The distance beyond which a message is not received: ``cr`` on the disc radio (exactly);
+    on the soft radio where reception_probability falls to SOFT_EPSILON, cr + w ln(1/eps - 1)
+    = cr + 20.72 w (92.2 m at cr = 30, w = 3): every pair farther apart has a smaller chance."""
+    if p.radio == SOFT:
+        return p.comm_radius + p.radio_width * math.log(1.0 / SOFT_EPSILON - 1.0)
+    return p.comm_radius
+
+
 @njit(cache=True, inline="always")
 def in_reach(pos, i, j, p) -> bool:
     """Whether a message from i can reach j at all: within cr (disc) or always (soft)."""
@@ -248,15 +263,34 @@ def link_fate(pos, link_bad, key, tick, sender, receiver, kind, p):
     return delivered, delay
 
 
+# reception_probability's bounds 2, 5 and 10 widths beyond cr, 1 / (1 + e^k), each raised by a
+# relative 1e-9, far above the rounding of the exponential and the division: a draw at or above
+# the bound of its distance is not received, whatever the last bits of the probability.
+_TAIL_2 = 1.0 / (1.0 + math.exp(2.0)) * (1.0 + 1e-9)
+_TAIL_5 = 1.0 / (1.0 + math.exp(5.0)) * (1.0 + 1e-9)
+_TAIL_10 = 1.0 / (1.0 + math.exp(10.0)) * (1.0 + 1e-9)
+
+
 @njit(cache=True, inline="always")
 def received(u, distance, p) -> bool:
-    """u < reception_probability(distance), without the exponential where its sign decides:
-    the probability is >= 1/2 within cr and <= 1/2 beyond (exactly, in floating point too)."""
+    """u < reception_probability(distance), without the exponential where the answer is sure:
+    the probability is >= 1/2 within cr and <= 1/2 beyond (exactly, in floating point too), and
+    below the bounds above 2, 5 and 10 widths beyond cr."""
     if distance <= p.comm_radius:
         if u < 0.5:
             return True
     elif u >= 0.5:
         return False
+    else:
+        beyond = distance - p.comm_radius
+        if beyond >= 10.0 * p.radio_width:
+            if u >= _TAIL_10:
+                return False
+        elif beyond >= 5.0 * p.radio_width:
+            if u >= _TAIL_5:
+                return False
+        elif beyond >= 2.0 * p.radio_width and u >= _TAIL_2:
+            return False
     return u < reception_probability(distance, p)
 
 
