@@ -113,7 +113,8 @@ def main(argv: list[str]) -> int:
     except TransportError as exc:
         fail(str(exc), prog)
     recorded = max(args.record_trials, 0 if args.no_snapshot else 1)
-    check_run_memory(scenario, "networked", prog, recorded_states=recorded * (scenario.steps + 1))
+    check_run_memory(scenario, "networked", prog, recorded_states=recorded * (scenario.steps + 1), clock=clock,
+                     agents=False)  # the agents run on their own hosts
     try:
         out = (prepare_run_dir(args.out, scenario, overwrite=args.overwrite, picture=not args.no_snapshot)
                if args.out is not None else new_run_dir("runs", f"{scenario.strategy}-networked"))

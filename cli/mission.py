@@ -361,7 +361,7 @@ def run_mission(argv: list[str]) -> int:
             fail(f"--policy: {exc}")
     if engine == "networked":
         clock, time_scale = networked_options(args)
-        check_run_memory(scenario, "networked", recorded_states=scenario.steps + 1)
+        check_run_memory(scenario, "networked", recorded_states=scenario.steps + 1, clock=clock)
     else:
         check_run_memory(scenario, "ideal", **ideal_memory_need(scenario))
     try:

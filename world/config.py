@@ -294,7 +294,64 @@ def validate(s: Scenario) -> Scenario:
 
 
 COVERAGE_SCRATCH = "the coverage scratch"
-COVERAGE_ARCS = "the coverage arc rows"
+COVERAGE_CELLS = "the coverage cell lists"
+PAIR_TABLES = "the n x n tables of each running trial"
+BROKER_TABLES = "the broker's n x n tables and pair lists"
+AGENT_MEMORY = "the agents' memory of every robot"
+AGENT_SPARSE = "the agents' remembered positions and velocities"
+# Parts that allocate a whole block but touch its pages only as far as they are written (the
+# operating system gives untouched pages no memory): counted against all memory the run
+# reserves, not against the memory available. The agents' rows are small blocks (one per
+# robot) that cannot fail at once: counted against neither.
+RESERVED_PARTS = (COVERAGE_SCRATCH,)
+SPARSE_PARTS = (AGENT_SPARSE,)
+# The ideal engine takes world.local_step's step from this many robots (LOCAL_MIN_N there;
+# tests/world/test_memory_need.py holds the two equal and the choice equal to local_step_applies).
+LOCAL_STEP_MIN_N = 64
+# Bytes per robot of one running trial besides its tables (world.engine.simulate_trial): last
+# positions, forces, search headings, estimates and mask; and per remembered state, the history
+# of positions and velocities. The local step adds its rows and grids (LOCAL_*) and its lists
+# (_local_lists).
+TRIAL_ROBOT_BYTES = 57
+TRIAL_HISTORY_BYTES = 32
+LOCAL_ROBOT_BYTES = 57  # the robots' grid (cell, item, x, y; a start per cell), gathered rows
+LOCAL_TARGET_BYTES = 40  # the targets' grid
+# The broker on the virtual clock holds per robot its state and, each tick, the messages of
+# one phase (Python objects: the wire structs of every robot and their lists); measured, with
+# the lists of who heard whom, by tests/world/test_memory_need.py.
+BROKER_ROBOT_BYTES = 60 * 1024
+
+
+def local_step(s: Scenario, estimates: bool = False) -> bool:
+    """Whether run_ideal(s, estimates=estimates) takes the local step (world.engine.local_step_applies
+    with cells=None): memory 0, the disc radio, no predictive tracking, no estimates, and at
+    least LOCAL_STEP_MIN_N robots."""
+    return (s.memory == 0 and s.network.radio == "disc" and not s.predictive_tracking and not estimates
+            and s.robots >= LOCAL_STEP_MIN_N)
+
+
+def _cell_candidates(points: int, queries: int, reach: float, extent: float) -> float:
+    """How many points ``queries`` uniformly spread queries meet in their 3 x 3 cells of a
+    metrics.cells grid of ``points`` points with ``reach`` over ``extent`` metres (its side,
+    and its cap of about 4 cells a point, as build_grid sets them)."""
+    side = reach * (1.0 + 1e-9)
+    limit = max(1.0, math.sqrt(4 * max(points, 1)))
+    if extent / side > limit:
+        side = extent / limit
+    cells = (int(extent / side) + 1) ** 2
+    return queries * points * min(1.0, 9.0 / cells)
+
+
+def _local_lists(s: Scenario) -> int:
+    """Bytes of the local step's lists at their peak in a tick (world.local_step.local_lists):
+    the candidates of the cell search within cr beside the pairs it keeps, then who hears whom
+    and who senses what, this tick's beside the last tick's, at uniform positions."""
+    n, m, area = s.robots, s.targets, s.arena_size ** 2
+    heard = n * min(n, 1.0 + math.pi * s.comm_radius ** 2 * n / area)  # itself included
+    sensed = n * min(m, math.pi * s.sensing_radius ** 2 * m / area)
+    candidates = max(_cell_candidates(n, n, s.comm_radius, s.arena_size),
+                     _cell_candidates(m, n, s.sensing_radius, s.arena_size))
+    return int(8 * (candidates + 2 * heard + 2 * sensed))
 
 
 def coverage_memory(s: Scenario) -> tuple[str, int]:
@@ -302,63 +359,119 @@ def coverage_memory(s: Scenario) -> tuple[str, int]:
 
     Below metrics.coverage.CELL_MIN_N robots: the all-pairs scratch (COVERAGE_SCRATCH,
     work_rows: ~96 n^2 bytes), reserved whole but touched only as far as discs overlap. From
-    there on the cell-list path allocates what it writes (COVERAGE_ARCS): two rows of 48 bytes
-    per overlapping pair of discs and eight per disc, with each disc overlapping, at uniform
-    positions, (n - 1) pi (2 sr)^2 / arena^2 others (all of them in a crowded arena).
+    there on the cell-list kernel (COVERAGE_CELLS) allocates O(n) whatever the discs overlap
+    (metrics.coverage_cells.cells_scratch_bytes, for a grid of at most 4 n cells), and touches
+    the grid and its flags (about 72 n bytes) and only the rows its busiest circle needs.
     """
     from metrics.coverage import CELL_MIN_N, work_rows  # the kernel's own sizes
 
     n = s.robots
     if n < CELL_MIN_N:
         return COVERAGE_SCRATCH, work_rows.py_func(n) * 6 * 8
-    overlaps = (n - 1) * min(1.0, math.pi * (2.0 * s.sensing_radius) ** 2 / s.arena_size ** 2)
-    return COVERAGE_ARCS, int((n * (2.0 * overlaps + 8.0) + 2.0 * n) * 48 + 96 * n)
+    return COVERAGE_CELLS, 8 * (4 * n + 1) + 4 * 8 * n + 8 * n + 48 * 16
+
+
+def _pair_tables(s: Scenario, local: bool) -> int:
+    """Bytes of one running trial's n x n and n x m tables (world.engine.simulate_trial)."""
+    n, m, h = s.robots, s.targets, s.memory
+    bursty = n * n if s.network.burst is not None else 0  # the link states, on either step
+    if local:
+        return bursty
+    # known, link states, answered (bool); arrival, mem_sent, unused_delay (8 bytes each);
+    # sensed and est_observed (bool, n x m)
+    tables = 3 * n * n + 3 * 8 * n * n + 2 * n * m
+    if h > 0:  # the in-flight queue of late responses: (memory + 1) x n x n sent ticks and delays
+        tables += 16 * (h + 1) * n * n
+    if s.strategy == "acmommt":  # what each remembered report said it observed
+        tables += (h + 1) * n * m
+    return tables
+
+
+def _broker_tables(s: Scenario, clock: str) -> int:
+    """Bytes of the broker's n x n tables and per-pair lists (runtime.broker): on the disc radio
+    lists over the pairs within cr (no n x n table on the virtual clock with memory 0 and
+    independent loss); on the soft radio every pair is within reach."""
+    n, h = s.robots, s.memory
+    tables = n * n if s.network.burst is not None else 0  # link states
+    if clock == "wall":  # what was delivered per pair, and its delay
+        tables += 9 * n * n
+    if h > 0:  # the in-flight queue and, each tick, who is heard from with what sent tick and arrival
+        tables += 16 * (h + 1) * n * n + 16 * n * n
+    # per pair within reach: the neighbour list (8 bytes), the request lists (sender, delay: 16),
+    # the response columns (responders, requesters, request delays, arrivals, on time: 33) and
+    # the decoded lists of who answered whom (a Python int and its slot: ~36)
+    if s.network.radio != "disc":
+        return tables + 93 * n * n
+    pairs = n * min(n, 1.0 + math.pi * s.comm_radius ** 2 * n / s.arena_size ** 2)
+    return int(tables + 93 * pairs + 8 * _cell_candidates(n, n, s.comm_radius, s.arena_size))
 
 
 def memory_need(s: Scenario, engine: str, *, trials_at_once: int = 1, threads: int = 1,
-                recorded_states: int = 0) -> dict[str, int]:
-    """Bytes a run of ``s`` allocates at its peak, roughly, by what they hold.
+                recorded_states: int = 0, estimates: bool = False, clock: str = "virtual",
+                agents: bool = True) -> dict[str, int]:
+    """Bytes a run of ``s`` allocates beyond the interpreter and its imports, at its peak,
+    roughly, by what they hold (tests/world/test_memory_need.py measures real runs within 2x).
 
-    ``engine`` "ideal": ``trials_at_once`` trials share one compiled batch (their per-step
-    series and search tables are allocated together) and ``threads`` of them run at once, each
-    with its n x n link tables and a coverage computation (coverage_memory). "networked": the
-    broker's n x n tables (link state, delivery, delays, what each robot knows and when) and
-    one coverage computation. ``recorded_states``: trajectory states kept (steps + 1 per
-    recorded trial). The all-pairs coverage scratch (COVERAGE_SCRATCH) is reserved whole but its
-    pages are touched only as far as sensing discs overlap; everything else is written through.
+    ``engine`` "ideal": ``trials_at_once`` trials share one compiled batch (their initial
+    states, per-step series and search tables are allocated together, the states twice: as
+    built and stacked) and ``threads`` of them run at once, each with its rows, its n x n tables
+    on the all-pairs step (memory >= 1, the soft radio, ``estimates``; bursty link states on
+    either step) and a coverage computation (coverage_memory). "networked" (``clock``
+    "virtual" or "wall"): the broker's n x n tables (bursty link states, the wall clock's
+    deliveries, memory's in-flight queue, the soft radio's lists over every pair), its state
+    and messages per robot, one coverage computation, and the agents' memory of every other
+    robot (each robot's n-sized rows in runtime.robot; ``agents`` False: not on this machine, e.g.
+    a broker alone whose agents run elsewhere). ``recorded_states``: trajectory states kept
+    (steps + 1 per recorded trial).
+
+    The all-pairs coverage scratch (COVERAGE_SCRATCH) is reserved whole but its pages are
+    touched only as far as sensing discs overlap; the agents' remembered positions and
+    velocities (AGENT_SPARSE) only for the robots they hear from; everything else is written
+    through.
     """
     n, m, steps = s.robots, s.targets, s.steps
     coverage, scratch = coverage_memory(s)
     if engine == "ideal":
         batch = max(1, min(trials_at_once, s.trials))
         running = min(batch, max(1, threads))
+        local = local_step(s, estimates)
+        rows = (TRIAL_ROBOT_BYTES + TRIAL_HISTORY_BYTES * (s.memory + 1)) * n
+        if local:
+            rows += LOCAL_ROBOT_BYTES * n + LOCAL_TARGET_BYTES * m + _local_lists(s)
+        states = 48 * n + 32 * m + 8 * n * s.search_legs  # positions, velocities, headings, turns, searches
         parts = {
             "the per-step observation and coverage series": 2 * 8 * batch * steps,
-            "the search-heading tables": 8 * batch * n * s.search_legs,
-            "the n x n link tables of each running trial": running * (2 * n * n + n * m),
+            "the trials' initial states and search-heading tables": batch * 2 * states,
+            "the rows and neighbour lists of each running trial": running * rows,
+            PAIR_TABLES: running * _pair_tables(s, local),
             coverage: running * scratch,
         }
     else:
         parts = {
             "the per-step observation and coverage series": 2 * 8 * steps,
-            "the broker's n x n tables": 19 * n * n + n * m,
+            BROKER_TABLES: _broker_tables(s, clock),
+            "the broker's state and messages per robot": BROKER_ROBOT_BYTES * n,
             coverage: scratch,
         }
+        if agents:
+            # runtime.robot.RobotAgent: last report ticks (8 bytes), mask and answered (1 each)
+            parts[AGENT_MEMORY] = 10 * n * n
+            parts[AGENT_SPARSE] = 48 * n * n  # positions, velocities, estimates: 16 bytes each
     parts["the recorded trajectories"] = recorded_states * (n + m) * 2 * 8
     return parts
 
 
-def check_memory(s: Scenario, engine: str, available: int, total: int | None = None, **need: int) -> None:
+def check_memory(s: Scenario, engine: str, available: int, total: int | None = None, **need) -> None:
     """ConfigError (one line) if the memory the run writes exceeds ``available`` bytes, or all it
     reserves exceeds ``total`` (the machine's memory and swap: such an allocation fails at once)."""
     parts = memory_need(s, engine, **need)
-    written = {k: v for k, v in parts.items() if k != COVERAGE_SCRATCH}
+    written = {k: v for k, v in parts.items() if k not in RESERVED_PARTS + SPARSE_PARTS}
     largest = max(written, key=written.get)
     what = f"({s.robots} robots, {s.targets} targets, {s.steps} steps)"
     _check(sum(written.values()) <= available,
            f"this run needs about {sum(written.values()) / 2**30:,.1f} GiB of memory, mostly {largest} "
            f"{what}, and {available / 2**30:,.1f} GiB is available: use fewer robots, steps or trials")
-    reserved = sum(parts.values())
+    reserved = sum(v for k, v in parts.items() if k not in SPARSE_PARTS)
     _check(total is None or reserved <= total,
            f"this run reserves about {reserved / 2**30:,.1f} GiB of memory, mostly {COVERAGE_SCRATCH} "
            f"of about 96 n^2 bytes per running trial {what}, more than this machine's "

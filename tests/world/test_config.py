@@ -70,20 +70,24 @@ def test_an_arena_too_large_to_compute_in_is_refused():
 
 def test_memory_need_grows_with_what_the_engines_allocate():
     from metrics.coverage import work_rows
-    from world.config import COVERAGE_ARCS, COVERAGE_SCRATCH, check_memory, memory_need
+    from world.config import BROKER_TABLES, COVERAGE_CELLS, COVERAGE_SCRATCH, PAIR_TABLES, check_memory, memory_need
 
     small = memory_need(Scenario(), "ideal", trials_at_once=50, threads=2)
     assert sum(small.values()) < 2**20
     assert small[COVERAGE_SCRATCH] == work_rows.py_func(6) * 48  # all pairs (one trial): ~96 n^2 reserved
+    # memory 0 on the disc radio: the local step from 64 robots on, no n x n table at all
     big = memory_need(Scenario(robots=20_000, trials=50), "ideal", trials_at_once=50, threads=2)
-    assert big["the n x n link tables of each running trial"] == 2 * (2 * 20_000**2 + 20_000 * 6)
-    # cell lists from metrics.coverage.CELL_MIN_N on: rows for the overlapping pairs, which in the
-    # 100 m arena are 28% of all pairs, and at the paper's density 3.4 per disc
-    assert 19 * 2**30 < big[COVERAGE_ARCS] < 21 * 2**30
+    assert big[PAIR_TABLES] == 0
+    # the all-pairs step (memory 2): 27 bytes a pair, the in-flight queue 16 per pair and state
+    remembering = memory_need(Scenario(robots=20_000, trials=50, memory=2), "ideal", trials_at_once=50, threads=2)
+    assert remembering[PAIR_TABLES] == 2 * ((27 + 16 * 3) * 20_000**2 + 2 * 20_000 * 6)
+    # cell lists from metrics.coverage.CELL_MIN_N on: O(n) whatever the discs overlap (in the
+    # 100 m arena every disc overlaps a quarter of the others)
+    assert big[COVERAGE_CELLS] == 2 * (8 * (4 * 20_000 + 1) + 40 * 20_000 + 48 * 16)
     dense = scenario_from_dict({"robots": 20_000, "targets": 20_000, "density": 12, "trials": 50})
-    assert memory_need(dense, "ideal", trials_at_once=50, threads=2)[COVERAGE_ARCS] < 40 * 2**20
-    broker = memory_need(Scenario(robots=100_000), "networked")
-    assert broker["the broker's n x n tables"] > 170 * 2**30
+    assert memory_need(dense, "ideal", trials_at_once=50, threads=2)[COVERAGE_CELLS] == big[COVERAGE_CELLS]
+    broker = memory_need(scenario_from_dict({"robots": 100_000, "network": {"radio": "soft"}}), "networked")
+    assert broker[BROKER_TABLES] > 800 * 2**30  # every pair within reach of the soft radio
     long = memory_need(Scenario(trials=10**6, duration=1e7), "ideal", trials_at_once=10**6)
     assert long["the per-step observation and coverage series"] == 16 * 10**13
     recorded = memory_need(Scenario(duration=1e7), "networked", recorded_states=10**7 + 1)
@@ -91,14 +95,16 @@ def test_memory_need_grows_with_what_the_engines_allocate():
 
     check_memory(Scenario(), "ideal", available=2**30, total=2**30)
     check_memory(dense, "ideal", available=8 * 2**30, trials_at_once=50, threads=2)
-    with pytest.raises(ConfigError, match=r"needs about 22.5 GiB of memory, mostly the coverage arc rows "
-                                          r"\(20000 robots, 6 targets, 1000 steps\), and 8.0 GiB is available"):
-        check_memory(Scenario(robots=20_000, trials=50), "ideal", available=8 * 2**30, trials_at_once=50, threads=2)
+    with pytest.raises(ConfigError, match=r"needs about 57.5 GiB of memory, mostly the n x n tables of each "
+                                          r"running trial \(20000 robots, 6 targets, 1000 steps\), and 8.0 GiB "
+                                          r"is available"):
+        check_memory(Scenario(robots=20_000, trials=50, memory=2), "ideal", available=8 * 2**30,
+                     trials_at_once=50, threads=2)
     with pytest.raises(ConfigError, match=r"reserves about 0.0 GiB of memory, mostly the coverage scratch "
                                           r"of about 96 n\^2 .* more than this machine's 0.0 GiB"):
         check_memory(Scenario(robots=300), "ideal", available=2**30, total=2**20)
-    with pytest.raises(ConfigError, match=r"needs about 429.8 GiB of memory, mostly the coverage arc rows "
-                                          r".* and 22.0 GiB is available"):
+    with pytest.raises(ConfigError, match=r"needs about 385.7 GiB of memory, mostly the broker's n x n tables "
+                                          r"and pair lists .* and 22.0 GiB is available"):
         check_memory(Scenario(robots=100_000), "networked", available=22 * 2**30)
 
 
