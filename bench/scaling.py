@@ -24,6 +24,12 @@ with the targets as marks (PNG; BENCHMARKS.md, "Scaling")::
 ``--crossover`` times the ideal engine's two steps against each other (CPU per robot-step of
 the all-pairs step and of world.local_step's, both forced with run_ideal(cells=...)): where
 they cross is world.local_step.LOCAL_MIN_N.
+
+``--coverage-share`` times the ideal engine with exact coverage (eq. 2) every step against
+the same run without it (run_ideal(coverage=False)), alternated, CPU time: coverage's share of
+the step::
+
+    python -m bench.scaling --ideal --networked --coverage-share 1000 10000 --out /tmp/share.png
 """
 
 from __future__ import annotations
@@ -103,6 +109,26 @@ def time_crossover_point(n: int, density: float, repeat: int) -> dict:
     return point
 
 
+def time_coverage_share_point(n: int, density: float, repeat: int) -> dict:
+    """CPU seconds of the ideal engine at n = m with and without exact coverage (the same run
+    otherwise: coverage changes nothing else), best of ``repeat`` each, alternated."""
+    from world.engine import run_ideal
+
+    trials, steps = 2, min(1000, max(20, 400_000 // n))
+    s = at_density(n, density, trials=trials, duration=float(steps))
+    run_ideal(s.replace(duration=2.0))  # compile or load both before timing
+    run_ideal(s.replace(duration=2.0), coverage=False)
+    best = {True: math.inf, False: math.inf}
+    for _ in range(repeat):
+        for coverage in (True, False):
+            cpu = time.process_time()
+            run_ideal(s, coverage=coverage)
+            best[coverage] = min(best[coverage], time.process_time() - cpu)
+    return {"n": n, "trials": trials, "steps": s.steps, "with_s": best[True], "without_s": best[False],
+            "share": (best[True] - best[False]) / best[True],
+            "coverage_us": (best[True] - best[False]) / (trials * s.steps) * 1e6}
+
+
 def time_networked_point(n: int, density: float, ticks: int, max_processes: int) -> dict:
     """Ticks per second, start-up and broker peak memory of a networked mission at n = m."""
     import asyncio
@@ -170,6 +196,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--crossover", type=_ints, nargs="*", default=[], metavar="N",
                    help="robot counts at which to time the ideal engine's all-pairs step against its local "
                         "step (default none)")
+    p.add_argument("--coverage-share", type=_ints, nargs="*", default=[], metavar="N",
+                   help="robot counts at which to time the ideal engine with exact coverage against "
+                        "without it (default none)")
     p.add_argument("--density", type=float, default=PAPER_DENSITY,
                    help="robots per 100 x 100 m (default 12, the paper's largest swarm)")
     p.add_argument("--seconds", type=float, default=2.0, help="ideal: about this long per run (default 2)")
@@ -218,6 +247,18 @@ def main(argv: list[str] | None = None) -> int:
         crossover.append(point)
         print(f"| {n:,} | {point['trials']} x {point['steps']} | {point['all_pairs_ns']:.0f} | "
               f"{point['local_ns']:.0f} | {point['local_ns'] / point['all_pairs_ns']:.2f} | {load:.2f} |", flush=True)
+    shares = []
+    if args.coverage_share:
+        print(f"\n| n = m | trials x steps | CPU with coverage (best of {args.repeat}) | without | "
+              "coverage's share of the step | coverage per configuration | load average before |")
+        print("| --- | --- | --- | --- | --- | --- | --- |")
+    for n in args.coverage_share:
+        load = os.getloadavg()[0]
+        point = {**time_coverage_share_point(n, args.density, args.repeat), "load": load}
+        shares.append(point)
+        print(f"| {n:,} | {point['trials']} x {point['steps']} | {point['with_s']:.3f} s | "
+              f"{point['without_s']:.3f} s | {100 * point['share']:.1f}% | {point['coverage_us']:.0f} us | "
+              f"{load:.2f} |", flush=True)
     if args.networked:
         print("\n| n = m | arena (m) | robots/process | agent processes | ticks | start-up (s) | ticks/s | "
               "broker peak memory (MiB) | load average before |")
@@ -244,7 +285,7 @@ def main(argv: list[str] | None = None) -> int:
             f"{max([q['load'] for q in ideal + networked] + [load]):.1f}")
     path = draw(ideal, networked, args.out, note)
     data = {"header": header, "when": when, "density": args.density, "ideal": ideal,
-            "networked": networked, "crossover": crossover, "load_at_end": load}
+            "networked": networked, "crossover": crossover, "coverage_share": shares, "load_at_end": load}
     json_path = path.with_suffix(".json")
     json_path.write_text(json.dumps(data, indent=1, default=lambda v: None if v != v else v) + "\n")
     print(f"figure {path}, data {json_path}")

@@ -31,8 +31,9 @@ API: `covered_area` (numba, one configuration; callable from njit code and Pytho
 leading batch shape).  In hot loops pass `work` to `covered_area` (an allocation costs
 ~80 ns) or give all trials of a step to `covered_areas` (~50 ns less again per
 configuration).  Scratch memory is O(n^2) below CELL_MIN_N discs (work_rows(n) = 2 n^2 + 8 n
-+ 1 rows of 6 floats); from there on the overlapping pairs are found with cell lists
-(metrics.coverage_cells) in O(n) time and memory at a fixed density.
++ 1 rows of 6 floats); from there on each circle's overlapping discs are found with cell lists
+(metrics.coverage_cells): O(n) memory whatever the discs overlap, O(n) time at a fixed
+density, the same area bit for bit.
 `python -m bench.coverage` prints a throughput benchmark; the kernel is in
 metrics/coverage_kernel.py.
 """

@@ -22,12 +22,12 @@ CHUNK_ERR = 3.0
 NJIT = {"cache": True, "error_model": "numpy"}
 
 
-# From this many discs on, the overlapping pairs are found with cell lists
-# (metrics.coverage_cells: O(n) time and memory at a fixed density) instead of testing all
+# From this many discs on, the overlapping discs are found with cell lists
+# (metrics.coverage_cells: O(n) memory, O(n) time at a fixed density) instead of testing all
 # n (n - 1) / 2 pairs in the caller's O(n^2) scratch; below it all pairs are faster
-# (python -m bench.coverage --cells measures both: at density 12 per 100 x 100 m all pairs
-# still won at n = 256, cell lists at 1,000 by 5x).
-CELL_MIN_N = 320
+# (python -m bench.coverage --cells measures both: at density 12 per 100 x 100 m they cost
+# the same at n = 128, cell lists win by 1.3x at 256 and by 8.6x at 1,000).
+CELL_MIN_N = 128
 
 
 @njit(cache=True)

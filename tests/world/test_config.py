@@ -102,7 +102,7 @@ def test_memory_need_grows_with_what_the_engines_allocate():
                      trials_at_once=50, threads=2)
     with pytest.raises(ConfigError, match=r"reserves about 0.0 GiB of memory, mostly the coverage scratch "
                                           r"of about 96 n\^2 .* more than this machine's 0.0 GiB"):
-        check_memory(Scenario(robots=300), "ideal", available=2**30, total=2**20)
+        check_memory(Scenario(robots=120), "ideal", available=2**30, total=2**20)
     with pytest.raises(ConfigError, match=r"needs about 385.7 GiB of memory, mostly the broker's n x n tables "
                                           r"and pair lists .* and 22.0 GiB is available"):
         check_memory(Scenario(robots=100_000), "networked", available=22 * 2**30)

@@ -77,17 +77,19 @@ def test_the_broker_estimate_is_within_2x_of_its_measured_peak_at_1000_robots():
     # 8 agent processes (each maps a Zenoh pool into it) on the virtual clock.
     from runtime.local import run_networked_mission
 
-    peaks, estimates = [], []
-    for n in (8, 1000):
+    peaks, estimates = {}, {}
+    # 8 robots first and last: a first run after an edit compiles the world model in the broker,
+    # which peaks higher than any mission here
+    for n in (8, 1000, 8):
         s = scenario_from_dict(paper_density(n, trials=1, duration=20.0))
         with tempfile.TemporaryDirectory(prefix="ldrt-memory-") as out:
             summary = asyncio.run(run_networked_mission(s, Path(out), agents_per_process=-(-n // 8),
                                                         progress=False, picture=False))
-        peaks.append(summary["timing"]["broker_peak_rss_mib"] * 2**20)
+        peaks[n] = min(peaks.get(n, float("inf")), summary["timing"]["broker_peak_rss_mib"] * 2**20)
         need = memory_need(s, "networked", recorded_states=s.steps + 1)
-        estimates.append(sum(v for k, v in need.items() if k not in (AGENT_MEMORY, AGENT_SPARSE)))
-    measured = peaks[1] - peaks[0]
-    estimate = estimates[1] - estimates[0]
+        estimates[n] = sum(v for k, v in need.items() if k not in (AGENT_MEMORY, AGENT_SPARSE))
+    measured = peaks[1000] - peaks[8]
+    estimate = estimates[1000] - estimates[8]
     assert measured > 10 * 2**20
     assert measured / 2 <= estimate <= 2 * measured, (estimate, measured)
 
