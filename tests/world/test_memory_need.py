@@ -67,6 +67,7 @@ def test_the_ideal_estimate_is_within_2x_of_the_measured_peak(spec):
     s = scenario_from_dict(spec)
     estimate = sum(memory_need(s, "ideal", trials_at_once=s.trials, threads=1).values())
     measured = ideal_growth(spec)
+    print(f"\nideal {spec}: estimate {estimate / 2**20:.1f} MiB, measured {measured / 2**20:.1f} MiB")
     assert measured > 2 * 2**20  # enough to measure: more than the allocator's slack
     assert measured / 2 <= estimate <= 2 * measured, (estimate, measured)
 
@@ -90,6 +91,7 @@ def test_the_broker_estimate_is_within_2x_of_its_measured_peak_at_1000_robots():
         estimates[n] = sum(v for k, v in need.items() if k not in (AGENT_MEMORY, AGENT_SPARSE))
     measured = peaks[1000] - peaks[8]
     estimate = estimates[1000] - estimates[8]
+    print(f"\nbroker, 1,000 robots less 8: estimate {estimate / 2**20:.1f} MiB, measured {measured / 2**20:.1f} MiB")
     assert measured > 10 * 2**20
     assert measured / 2 <= estimate <= 2 * measured, (estimate, measured)
 
