@@ -35,12 +35,16 @@ from metrics.coverage_kernel import (
 )
 
 
-@njit(cache=True)
-def cells_scratch_bytes(n, cells):
-    """Bytes covered_area_cells allocates for n discs in a grid of ``cells`` cells (at most
-    about 4 n, metrics.cells.MAX_CELLS_PER_POINT): what world.config.coverage_memory counts."""
-    grid = 8 * (cells + 1) + 4 * 8 * n  # start; cell, items, xs, ys
-    return grid + 8 * n + 8 * n + (2 * n + 8) * COLS * 8 + 2 * 8 * n  # flags, partners, arc rows, chords
+def cells_memory(n: int) -> tuple[int, int]:
+    """(allocated, touched) bytes of covered_area_cells for n discs, whatever they overlap:
+    the grid (a start per cell, at most about 4 n cells: metrics.cells.MAX_CELLS_PER_POINT;
+    cell, item, x and y per disc) and a flag per disc are written through; the partner list,
+    the arc rows (2 per partner and 8 for the edge lines) and the right edge's chords are
+    allocated for the worst case but touched only as far as the busiest circle needs (counted
+    here as 16 rows)."""
+    grid = 8 * (4 * n + 1) + 4 * 8 * n
+    allocated = grid + 8 * n + 8 * n + (2 * n + 8) * COLS * 8 + 2 * 8 * n
+    return allocated, grid + 8 * n + 16 * COLS * 8
 
 
 @njit(**NJIT)

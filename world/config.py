@@ -360,15 +360,16 @@ def coverage_memory(s: Scenario) -> tuple[str, int]:
     Below metrics.coverage.CELL_MIN_N robots: the all-pairs scratch (COVERAGE_SCRATCH,
     work_rows: ~96 n^2 bytes), reserved whole but touched only as far as discs overlap. From
     there on the cell-list kernel (COVERAGE_CELLS) allocates O(n) whatever the discs overlap
-    (metrics.coverage_cells.cells_scratch_bytes, for a grid of at most 4 n cells), and touches
-    the grid and its flags (about 72 n bytes) and only the rows its busiest circle needs.
+    and touches the grid and its flags (about 72 n bytes) and only the rows its busiest circle
+    needs (metrics.coverage_cells.cells_memory).
     """
-    from metrics.coverage import CELL_MIN_N, work_rows  # the kernel's own sizes
+    from metrics.coverage import CELL_MIN_N, work_rows  # the kernels' own sizes
+    from metrics.coverage_cells import cells_memory
 
     n = s.robots
     if n < CELL_MIN_N:
         return COVERAGE_SCRATCH, work_rows.py_func(n) * 6 * 8
-    return COVERAGE_CELLS, 8 * (4 * n + 1) + 4 * 8 * n + 8 * n + 48 * 16
+    return COVERAGE_CELLS, cells_memory(n)[1]
 
 
 def _pair_tables(s: Scenario, local: bool) -> int:

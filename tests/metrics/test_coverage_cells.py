@@ -4,14 +4,12 @@ duplicate centres in every index order, centres whose squared distance underflow
 discs that miss the square, crowds where every disc overlaps every other, and the memory it
 allocates."""
 
-import math
-
 import numpy as np
 import pytest
 
 from metrics.cells import build_grid
 from metrics.coverage import covered_area_all_pairs, covered_area_cells
-from metrics.coverage_cells import cells_scratch_bytes
+from metrics.coverage_cells import cells_memory
 
 
 def same_bits(points, radius, size):
@@ -62,10 +60,16 @@ def test_crowds_edges_and_discs_outside_give_the_all_pairs_bits():
 
 def test_its_memory_is_linear_in_the_discs_whatever_they_overlap():
     # the busiest circle's rows, not rows per overlapping pair: 10,000 discs in a 100 m arena
-    # (50 million overlapping pairs) cost the same as spread out
+    # (millions of overlapping pairs) are charged as if spread out, and the grid it builds
+    # there has no more cells than cells_memory counts
     n = 10_000
-    grid = build_grid(np.random.default_rng(0).uniform(0, 100, (n, 2)), 30.0)
-    cells = grid[3] * grid[4]
-    assert cells_scratch_bytes(n, cells) < 300 * n
-    assert cells_scratch_bytes(n, 4 * n) < 300 * n
-    assert math.isclose(cells_scratch_bytes(2 * n, 0) / cells_scratch_bytes(n, 0), 2.0, rel_tol=1e-3)
+    allocated, touched = cells_memory(n)
+    assert touched < allocated < 300 * n
+    assert cells_memory(2 * n)[0] < 2.01 * allocated
+    for size in (100.0, 1e4, 1e6):
+        grid = build_grid(np.random.default_rng(0).uniform(0, size, (n, 2)), 30.0)
+        assert grid[3] * grid[4] <= 4 * n + 1
+    # and the area comes out exact there too
+    crowd = np.random.default_rng(1).uniform(0, 100, (2000, 2))
+    ok, cells, pairs = same_bits(crowd, 15.0, 100.0)
+    assert ok and cells == pytest.approx(1e4)
