@@ -1,12 +1,15 @@
 """Benchmark of the learning environment: ``python -m bench.learn``.
 
 Times (1) the PettingZoo ParallelEnv at n = m = 6: env-steps per second (one ``step`` of the six
-agents' dict of forces; random forces drawn beforehand), and (2) the batched API
-(learn.batch.BatchedWorlds) at B = 1024 worlds, n = m = 6: agent-steps per second (robots x
-worlds x ticks), each step computing eq. 1 (the reward) of every world and gathering every
-robot's observation row, with the forces given (and, on a second line, with the forces
-computed by a 16-unit MLP policy in the same loop). Prints a Markdown table; the first call of
-each pays numba's compilation or cache load and is not timed.
+agents' dict of forces; random forces drawn beforehand), beside its floor: the same ``step``
+with the engine taken out (the same dicts built from arrays already there), what Python alone
+costs; and (2) the batched API (learn.batch.BatchedWorlds) at B = 1024 worlds, n = m = 6:
+agent-steps per second (robots x worlds x ticks), each step computing eq. 1 (the reward) of
+every world and gathering every robot's observation row, with the forces given (one loop, and
+split over numba's threads) and with the forces computed by a 16-unit MLP policy in the same
+loop. Each rate is given per second of wall time and per second of this process's CPU time (on
+a machine shared with other work the second is the steadier). Prints a Markdown table; the
+first call of each pays numba's compilation or cache load and is not timed.
 """
 
 from __future__ import annotations
@@ -25,53 +28,90 @@ from swarm.policy import new_policy, parameter_count
 from world.config import Scenario
 
 
-def parallel_env_rate(steps: int) -> float:
-    """Env-steps/s of the ParallelEnv (n = m = 6, the paper's defaults)."""
-    env = TrackingParallelEnv(Scenario(duration=float(steps)))
+class _NoEngine:
+    """A ParallelEnv's world with the engine taken out: ``step`` hands back the arrays it holds."""
+
+    def __init__(self, world: BatchedWorlds) -> None:
+        self.obs, self.rewards = world.obs, world.rewards
+
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+        return self.obs, self.rewards, False
+
+
+def _timed(run, count: int) -> tuple[float, float]:
+    """(count / wall seconds, count / CPU seconds) of run()."""
+    wall, cpu = time.perf_counter(), time.process_time()
+    run()
+    return count / (time.perf_counter() - wall), count / (time.process_time() - cpu)
+
+
+def parallel_env_rate(steps: int, engine: bool = True) -> tuple[float, float]:
+    """Env-steps/s (wall, CPU) of the ParallelEnv (n = m = 6, the paper's defaults); without
+    ``engine``, of the same step's Python alone (its floor)."""
+    env = TrackingParallelEnv(Scenario(duration=float(steps + 1)))
     rng = np.random.default_rng(0)
     actions = [{a: rng.uniform(-3, 3, 2) for a in env.possible_agents} for _ in range(steps)]
     env.reset(seed=0)
-    env.step(actions[0])
+    env.step(actions[0])  # compile or load
     env.reset(seed=0)
-    start = time.perf_counter()
-    for k in range(steps):
-        env.step(actions[k])
-    return steps / (time.perf_counter() - start)
+    if not engine:
+        env.world = _NoEngine(env.world)
+
+    def run() -> None:
+        for k in range(steps):
+            env.step(actions[k])
+
+    return _timed(run, steps)
 
 
-def batched_rate(batch: int, steps: int, policy: bool) -> float:
-    """Agent-steps/s of BatchedWorlds (n = m = 6) with given forces, or a policy's."""
+def batched_rate(batch: int, steps: int, policy: bool, threads: int = 1) -> tuple[float, float]:
+    """Agent-steps/s (wall, CPU) of BatchedWorlds (n = m = 6) with given forces, or a policy's."""
     s = Scenario(duration=float(steps + 1))
-    worlds = BatchedWorlds(s, batch)
+    worlds = BatchedWorlds(s, batch, threads=threads)
     forces = np.random.default_rng(0).uniform(-3, 3, (batch, s.robots, 2))
     sizes = [worlds.observation_size, 16, 2]
     mlp = new_policy(sizes, "tanh", worlds.max_targets, worlds.max_neighbours,
                      np.random.default_rng(0).normal(0, 0.3, parameter_count(sizes)))
     worlds.reset(seed=0)
     worlds.step(worlds.policy_forces(mlp) if policy else forces)  # compile or load
-    start = time.perf_counter()
-    for _ in range(steps - 1):
-        worlds.step(worlds.policy_forces(mlp) if policy else forces)
-    return batch * s.robots * (steps - 1) / (time.perf_counter() - start)
+
+    def run() -> None:
+        for _ in range(steps - 1):
+            worlds.step(worlds.policy_forces(mlp) if policy else forces)
+
+    return _timed(run, batch * s.robots * (steps - 1))
 
 
 def main(argv: list[str] | None = None) -> int:
     """Print the benchmark table."""
     p = argparse.ArgumentParser(prog="python -m bench.learn", description=__doc__.splitlines()[0])
-    p.add_argument("--steps", type=int, default=2000, help="ParallelEnv steps timed (default 2000)")
+    p.add_argument("--steps", type=int, default=5000, help="ParallelEnv steps timed (default 5000)")
     p.add_argument("--batch", type=int, default=1024, help="worlds of the batched API (default 1024)")
-    p.add_argument("--batch-steps", type=int, default=100, help="batched ticks timed (default 100)")
+    p.add_argument("--batch-steps", type=int, default=200, help="batched ticks timed (default 200)")
     args = p.parse_args(argv)
+    for name in ("steps", "batch", "batch_steps"):
+        if getattr(args, name) < 2:
+            p.error(f"--{name.replace('_', '-')} must be an integer >= 2, got {getattr(args, name)}")
+    threads = numba.config.NUMBA_NUM_THREADS
     print(f"python {platform.python_version()}, numba {numba.__version__}, {os.cpu_count()} cores, "
-          f"{numba.get_num_threads()} numba threads, load average {os.getloadavg()[0]:.2f}")
+          f"{threads} numba threads, load average {os.getloadavg()[0]:.2f}")
     print()
-    print("| what | n = m | rate |")
-    print("| --- | --- | --- |")
-    print(f"| ParallelEnv (B = 1), env-steps/s | 6 | {parallel_env_rate(args.steps):,.0f} |")
-    for policy in (False, True):
-        rate = batched_rate(args.batch, args.batch_steps, policy)
-        label = "forces from a 16-unit MLP" if policy else "forces given"
-        print(f"| batched API, B = {args.batch}, eq. 1 every step, {label}: agent-steps/s | 6 | {rate / 1e6:.2f} M |")
+    print("| what | n = m | rate (wall) | rate (CPU) |")
+    print("| --- | --- | --- | --- |")
+    wall, cpu = parallel_env_rate(args.steps)
+    print(f"| ParallelEnv (B = 1), env-steps/s | 6 | {wall:,.0f} | {cpu:,.0f} |")
+    wall, cpu = parallel_env_rate(args.steps, engine=False)
+    print(f"| ParallelEnv's floor: the same step without the engine, env-steps/s | 6 | {wall:,.0f} | {cpu:,.0f} |")
+    label = f"batched API, B = {args.batch}, eq. 1 every step"
+    runs = [(False, 1, "forces given")]
+    if threads > 1:
+        runs.append((False, threads, f"forces given, {threads} threads"))
+    runs.append((True, 1, "forces from a 16-unit MLP"))
+    for policy, th, what in runs:
+        wall, cpu = batched_rate(args.batch, args.batch_steps, policy, th)
+        print(f"| {label}, {what}: agent-steps/s | 6 | {wall / 1e6:.2f} M | {cpu / 1e6:.2f} M |")
+    print()
+    print(f"load average after: {os.getloadavg()[0]:.2f}")
     return 0
 
 

@@ -56,8 +56,8 @@ class TrackingParallelEnv(ParallelEnv):
         return self._act_space[agent]
 
     def _observations(self) -> dict[str, np.ndarray]:
-        rows = self.world.obs[0].copy()
-        return {a: rows[i] for i, a in enumerate(self.possible_agents)}
+        # one copy of the (n, D) rows, the agents' entries views of it
+        return dict(zip(self.possible_agents, self.world.obs[0].copy(), strict=True))
 
     def reset(self, seed: int | None = None, options: dict | None = None):
         """Start episode 0 of ``seed`` (a trial of world.seeding), or the next episode."""
@@ -67,15 +67,18 @@ class TrackingParallelEnv(ParallelEnv):
 
     def step(self, actions: dict[str, np.ndarray]):
         """One tick with every agent's force (a missing agent pushes with zero force)."""
-        self._actions[:] = 0.0
+        forces = self._actions[0]
         for i, a in enumerate(self.possible_agents):
-            if a in actions:
-                self._actions[0, i] = actions[a]
+            force = actions.get(a)
+            if force is None:
+                forces[i] = 0.0
+            else:
+                forces[i] = force
         _, rewards, done = self.world.step(self._actions)
-        agents = self.agents
-        rows = self._observations()
-        obs = {a: rows[a] for a in agents}
-        rew = {a: float(rewards[0, int(a[6:])]) for a in agents}
+        # Robots never fail, so until the mission ends every possible agent is in agents.
+        agents = self.possible_agents
+        obs = self._observations()
+        rew = dict(zip(agents, rewards[0].tolist(), strict=True))
         terminations = dict.fromkeys(agents, False)
         truncations = dict.fromkeys(agents, done)
         infos = {a: {} for a in agents}

@@ -58,22 +58,33 @@ def observation_size(max_targets: int, max_neighbours: int) -> int:
 
 
 @njit(cache=True, inline="always")
-def _next_nearest(x, y, pos, mask, prev_d2, prev_row):
-    """(row, d2) of the nearest masked row after (prev_d2, prev_row) in (d2, row) order; -1 if none."""
-    best = -1
-    best_d2 = np.inf
+def _nearest(x, y, pos, mask, k, rows, d2s) -> int:
+    """The (at most) k masked rows of pos nearest (x, y) into rows[:count], in (d2, row) order,
+    their squared distances in d2s; returns count. One pass with an insertion into the k slots:
+    rows come in ascending order, so a tie keeps the row already there (the lower one)."""
+    count = 0
     for j in range(pos.shape[0]):
         if not mask[j]:
             continue
         dx = pos[j, 0] - x
         dy = pos[j, 1] - y
         d2 = dx * dx + dy * dy
-        if d2 < prev_d2 or (d2 == prev_d2 and j <= prev_row):
-            continue  # already taken
-        if d2 < best_d2:
-            best = j
-            best_d2 = d2
-    return best, best_d2
+        if not d2 < np.inf:
+            continue  # never nearest (nor NaN)
+        if count < k:
+            p = count
+            count += 1
+        elif k > 0 and d2 < d2s[k - 1]:
+            p = k - 1
+        else:
+            continue
+        while p > 0 and d2s[p - 1] > d2:
+            rows[p] = rows[p - 1]
+            d2s[p] = d2s[p - 1]
+            p -= 1
+        rows[p] = j
+        d2s[p] = d2
+    return count
 
 
 @njit(cache=True)
@@ -83,35 +94,38 @@ def robot_features(x, y, vx, vy, tgt_pos, tgt_mask, nbr_pos, nbr_vel, nbr_age, n
     (x, y), (vx, vy): own state; tgt_pos: float[l, 2] with tgt_mask: bool[l] (sensed);
     nbr_pos, nbr_vel: float[k, 2], nbr_age: int[k], nbr_mask: bool[k] (usable neighbours).
     """
+    slots = max(fp.max_targets, fp.max_neighbours, 1)
+    robot_features_into(x, y, vx, vy, tgt_pos, tgt_mask, nbr_pos, nbr_vel, nbr_age, nbr_mask, tick, fp,
+                        np.empty(slots, dtype=np.int64), np.empty(slots), out)
+
+
+@njit(cache=True, inline="always")
+def robot_features_into(x, y, vx, vy, tgt_pos, tgt_mask, nbr_pos, nbr_vel, nbr_age, nbr_mask, tick, fp, rows, d2s,
+                        out) -> None:
+    """:func:`robot_features` with its scratch given (rows: int64[>= max(K_t, K_r)], d2s: float[same]),
+    for a caller that fills many rows without allocating."""
     out[:] = 0.0
     out[0] = x / fp.arena_size
     out[1] = y / fp.arena_size
     out[2] = vx / fp.max_speed
     out[3] = vy / fp.max_speed
     c = 4
-    prev_d2 = -1.0
-    prev = -1
-    for _ in range(fp.max_targets):
-        row, d2 = _next_nearest(x, y, tgt_pos, tgt_mask, prev_d2, prev)
-        if row >= 0:
-            out[c] = (tgt_pos[row, 0] - x) / fp.sensing_radius
-            out[c + 1] = (tgt_pos[row, 1] - y) / fp.sensing_radius
-            out[c + 2] = 1.0
-            prev_d2 = d2
-            prev = row
+    count = _nearest(x, y, tgt_pos, tgt_mask, fp.max_targets, rows, d2s)
+    for k in range(count):
+        row = rows[k]
+        out[c] = (tgt_pos[row, 0] - x) / fp.sensing_radius
+        out[c + 1] = (tgt_pos[row, 1] - y) / fp.sensing_radius
+        out[c + 2] = 1.0
         c += TARGET_COLUMNS
-    prev_d2 = -1.0
-    prev = -1
-    for _ in range(fp.max_neighbours):
-        row, d2 = _next_nearest(x, y, nbr_pos, nbr_mask, prev_d2, prev)
-        if row >= 0:
-            out[c] = (nbr_pos[row, 0] - x) / fp.comm_radius
-            out[c + 1] = (nbr_pos[row, 1] - y) / fp.comm_radius
-            out[c + 2] = nbr_vel[row, 0] / fp.max_speed
-            out[c + 3] = nbr_vel[row, 1] / fp.max_speed
-            out[c + 4] = nbr_age[row] / fp.age_scale
-            out[c + 5] = 1.0
-            prev_d2 = d2
-            prev = row
+    c = 4 + TARGET_COLUMNS * fp.max_targets
+    count = _nearest(x, y, nbr_pos, nbr_mask, fp.max_neighbours, rows, d2s)
+    for k in range(count):
+        row = rows[k]
+        out[c] = (nbr_pos[row, 0] - x) / fp.comm_radius
+        out[c + 1] = (nbr_pos[row, 1] - y) / fp.comm_radius
+        out[c + 2] = nbr_vel[row, 0] / fp.max_speed
+        out[c + 3] = nbr_vel[row, 1] / fp.max_speed
+        out[c + 4] = nbr_age[row] / fp.age_scale
+        out[c + 5] = 1.0
         c += NEIGHBOUR_COLUMNS
-    out[c] = tick / fp.steps
+    out[4 + TARGET_COLUMNS * fp.max_targets + NEIGHBOUR_COLUMNS * fp.max_neighbours] = tick / fp.steps
