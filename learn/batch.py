@@ -6,8 +6,9 @@ responses into every robot's memory, robots sense), the robots' forces (a policy
 scripted strategy's own ``scripted_force``), ``move_tick`` (command loss, eqs. 10-14, targets).
 Each of observe, scripted, step is one compiled call over the B worlds (one loop, or split over
 numba's threads with ``threads``), with no allocation per world, and the observation rows are
-gathered in compiled code (swarm.features, the row a networked agent builds too). Episode e of a batch made with seed s runs trial ``e * B + b`` of seed s in world b
-(world.seeding), so one world with B = 1 gives episode k = trial k.
+gathered in compiled code (swarm.features, the row a networked agent builds too). Episode e of
+a batch made with seed s runs trial ``e * B + b`` of seed s in world b (world.seeding), so one
+world with B = 1 gives episode k = trial k.
 
 Robots never fail in the ideal model (a command that misses its tick gives zero force, the
 network model's ``command_loss``), so every robot acts until the mission's last tick.
