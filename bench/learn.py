@@ -5,10 +5,10 @@ agents' dict of forces; random forces drawn beforehand), beside its floor: the s
 with the engine taken out (the same dicts built from arrays already there), what Python alone
 costs; and (2) the batched API (learn.batch.BatchedWorlds) at B = 1024 worlds, n = m = 6:
 agent-steps per second (robots x worlds x ticks), each step computing eq. 1 (the reward) of
-every world and gathering every robot's observation row, with the forces given (one loop, and
-split over numba's threads) and with the forces computed by a 16-unit MLP policy in the same
-loop. Each rate is given per second of wall time and per second of this process's CPU time (on
-a machine shared with other work the second is the steadier). Prints a Markdown table; the
+every world and gathering every robot's observation row, with the forces given and with the
+forces computed by a 16-unit MLP policy in the same loop. Each rate is given per second of
+wall time and per second of this process's CPU time (on a machine shared with other work the
+second is the steadier), each the best of ``--repeat`` runs. Prints a Markdown table; the
 first call of each pays numba's compilation or cache load and is not timed.
 """
 
@@ -38,11 +38,18 @@ class _NoEngine:
         return self.obs, self.rewards, False
 
 
+REPEAT = 3
+
+
 def _timed(run, count: int) -> tuple[float, float]:
-    """(count / wall seconds, count / CPU seconds) of run()."""
-    wall, cpu = time.perf_counter(), time.process_time()
-    run()
-    return count / (time.perf_counter() - wall), count / (time.process_time() - cpu)
+    """(count / wall seconds, count / CPU seconds) of run(), each the best of REPEAT runs."""
+    walls, cpus = [], []
+    for _ in range(REPEAT):
+        wall, cpu = time.perf_counter(), time.process_time()
+        run()
+        walls.append(time.perf_counter() - wall)
+        cpus.append(time.process_time() - cpu)
+    return count / min(walls), count / min(cpus)
 
 
 def parallel_env_rate(steps: int, engine: bool = True) -> tuple[float, float]:
@@ -58,16 +65,18 @@ def parallel_env_rate(steps: int, engine: bool = True) -> tuple[float, float]:
         env.world = _NoEngine(env.world)
 
     def run() -> None:
+        if engine:
+            env.reset(seed=0)  # the same episode each time
         for k in range(steps):
             env.step(actions[k])
 
     return _timed(run, steps)
 
 
-def batched_rate(batch: int, steps: int, policy: bool, threads: int = 1) -> tuple[float, float]:
+def batched_rate(batch: int, steps: int, policy: bool) -> tuple[float, float]:
     """Agent-steps/s (wall, CPU) of BatchedWorlds (n = m = 6) with given forces, or a policy's."""
     s = Scenario(duration=float(steps + 1))
-    worlds = BatchedWorlds(s, batch, threads=threads)
+    worlds = BatchedWorlds(s, batch)
     forces = np.random.default_rng(0).uniform(-3, 3, (batch, s.robots, 2))
     sizes = [worlds.observation_size, 16, 2]
     mlp = new_policy(sizes, "tanh", worlds.max_targets, worlds.max_neighbours,
@@ -76,6 +85,7 @@ def batched_rate(batch: int, steps: int, policy: bool, threads: int = 1) -> tupl
     worlds.step(worlds.policy_forces(mlp) if policy else forces)  # compile or load
 
     def run() -> None:
+        worlds.reset(seed=0)
         for _ in range(steps - 1):
             worlds.step(worlds.policy_forces(mlp) if policy else forces)
 
@@ -88,13 +98,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--steps", type=int, default=5000, help="ParallelEnv steps timed (default 5000)")
     p.add_argument("--batch", type=int, default=1024, help="worlds of the batched API (default 1024)")
     p.add_argument("--batch-steps", type=int, default=200, help="batched ticks timed (default 200)")
+    p.add_argument("--repeat", type=int, default=3, help="runs of each, the best reported (default 3)")
     args = p.parse_args(argv)
-    for name in ("steps", "batch", "batch_steps"):
-        if getattr(args, name) < 2:
-            p.error(f"--{name.replace('_', '-')} must be an integer >= 2, got {getattr(args, name)}")
-    threads = numba.config.NUMBA_NUM_THREADS
+    global REPEAT
+    REPEAT = args.repeat
+    for name in ("steps", "batch", "batch_steps", "repeat"):
+        least = 1 if name == "repeat" else 2
+        if getattr(args, name) < least:
+            p.error(f"--{name.replace('_', '-')} must be an integer >= {least}, got {getattr(args, name)}")
     print(f"python {platform.python_version()}, numba {numba.__version__}, {os.cpu_count()} cores, "
-          f"{threads} numba threads, load average {os.getloadavg()[0]:.2f}")
+          f"load average {os.getloadavg()[0]:.2f}")
     print()
     print("| what | n = m | rate (wall) | rate (CPU) |")
     print("| --- | --- | --- | --- |")
@@ -103,12 +116,8 @@ def main(argv: list[str] | None = None) -> int:
     wall, cpu = parallel_env_rate(args.steps, engine=False)
     print(f"| ParallelEnv's floor: the same step without the engine, env-steps/s | 6 | {wall:,.0f} | {cpu:,.0f} |")
     label = f"batched API, B = {args.batch}, eq. 1 every step"
-    runs = [(False, 1, "forces given")]
-    if threads > 1:
-        runs.append((False, threads, f"forces given, {threads} threads"))
-    runs.append((True, 1, "forces from a 16-unit MLP"))
-    for policy, th, what in runs:
-        wall, cpu = batched_rate(args.batch, args.batch_steps, policy, th)
+    for policy, what in ((False, "forces given"), (True, "forces from a 16-unit MLP")):
+        wall, cpu = batched_rate(args.batch, args.batch_steps, policy)
         print(f"| {label}, {what}: agent-steps/s | 6 | {wall / 1e6:.2f} M | {cpu / 1e6:.2f} M |")
     print()
     print(f"load average after: {os.getloadavg()[0]:.2f}")

@@ -4,11 +4,11 @@
 them with world.engine's three phases: ``sense_tick`` (the network model delivers this tick's
 responses into every robot's memory, robots sense), the robots' forces (a policy's, or the
 scripted strategy's own ``scripted_force``), ``move_tick`` (command loss, eqs. 10-14, targets).
-Each of observe, scripted, step is one compiled call over the B worlds (one loop, or split over
-numba's threads with ``threads``), with no allocation per world, and the observation rows are
-gathered in compiled code (swarm.features, the row a networked agent builds too). Episode e of
-a batch made with seed s runs trial ``e * B + b`` of seed s in world b (world.seeding), so one
-world with B = 1 gives episode k = trial k.
+Each of observe, scripted, step is one compiled call, one loop over the B worlds with no
+allocation per world, and the observation rows are gathered in compiled code (swarm.features,
+the row a networked agent builds too). Episode e of a batch made with seed s runs trial
+``e * B + b`` of seed s in world b (world.seeding), so one world with B = 1 gives episode k =
+trial k.
 
 Robots never fail in the ideal model (a command that misses its tick gives zero force, the
 network model's ``command_loss``), so every robot acts until the mission's last tick.
@@ -19,7 +19,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import config, njit, prange
+from numba import njit, prange
 
 from metrics.coverage import covered_area, work_rows
 from metrics.observation import observed_fraction
@@ -249,44 +249,40 @@ def _scripted(bufs, lay, t, cpt, npt, mpt, out):
             out[b, i, 1] = fy
 
 
-@njit(cache=True)
-def _policy(obs, sizes, params, activation, force_max, out):
-    """The policy's force for every row of obs (B, n, D), one row at a time (swarm.policy)."""
-    scratch = np.zeros((2, sizes.max()))
-    for b in range(obs.shape[0]):
+@njit(cache=True, parallel=True)
+def policy_rows(obs, sizes, params, candidate, activation, force_max, out):
+    """The force of every row of obs (B, n, D) into out (B, n, 2), world b's rows through the
+    parameters params[candidate[b]] (params: float[C, count]; one policy: C = 1, candidate 0),
+    one row at a time (swarm.policy.policy_force, what an agent computes), worlds on numba's
+    threads (each row's numbers are the same whichever thread computes it)."""
+    width = 0
+    for k in range(sizes.shape[0]):
+        width = max(width, sizes[k])
+    for b in prange(obs.shape[0]):
+        scratch = np.zeros((2, width))
         for i in range(obs.shape[1]):
-            fx, fy = policy_force(obs[b, i], sizes, params, activation, force_max, scratch)
+            fx, fy = policy_force(obs[b, i], sizes, params[candidate[b]], activation, force_max, scratch)
             out[b, i, 0] = fx
             out[b, i, 1] = fy
 
 
 @njit(cache=True)
 def _advance(bufs, lay, t, keys, leg_steps, cpt, npt, table, mpt, dpt, fpt, actions, reward_mode, coverage_weight,
-             rewards, team, counters, obs, first, end):
-    """Tick t's forces from ``actions`` (B, n, 2), move_tick in worlds [first, end), the rewards
-    of the new state (eq. 1 of the team, TEAM, or the share of the targets robot i senses, OWN;
-    plus coverage_weight x eq. 2), then sense_tick of tick t + 1 and every robot's row into obs:
-    one step of the environment in one compiled call, one world after the other."""
+             rewards, team, counters, obs):
+    """Tick t's forces from ``actions`` (B, n, 2), move_tick in every world, the rewards of the
+    new state (eq. 1 of the team, TEAM, or the share of the targets robot i senses, OWN; plus
+    coverage_weight x eq. 2), then sense_tick of tick t + 1 and every robot's row into obs: one
+    step of the environment in one compiled call, one world after the other (on numba's
+    threads it was 2x slower: every world's views share the buffers' reference counts)."""
     cp, npar, mp = ControlParams(*cpt), NetworkParams(*npt), MemoryParams(*mpt)
     dp, fp = DynamicsParams(*dpt), FeatureParams(*fpt)
     bs = _batch_state(bufs, lay, obs.shape[0])
     sc = _scratch(obs.shape[1], fp)
-    for b in range(first, end):
+    for b in range(obs.shape[0]):
         st = _world(bs, b)
         team[b] = _act_world(st, t, keys[b], npar, dp, cp.sensing_radius, actions[b], reward_mode, coverage_weight,
                              sc.work, rewards[b])
         _sense_observe_world(st, t + 1, keys[b], leg_steps, cp, npar, table, mp, counters[b], fp, sc, obs[b])
-
-
-@njit(cache=True, parallel=True)
-def _advance_threads(bufs, lay, t, keys, leg_steps, cpt, npt, table, mpt, dpt, fpt, actions, reward_mode,
-                     coverage_weight, rewards, team, counters, obs, chunks):
-    """:func:`_advance` over ``chunks`` slices of the worlds at once, one per thread (each world's
-    numbers are the same whichever thread steps it)."""
-    batch = obs.shape[0]
-    for c in prange(chunks):
-        _advance(bufs, lay, t, keys, leg_steps, cpt, npt, table, mpt, dpt, fpt, actions, reward_mode,
-                 coverage_weight, rewards, team, counters, obs, c * batch // chunks, (c + 1) * batch // chunks)
 
 
 class BatchedWorlds:
@@ -294,20 +290,13 @@ class BatchedWorlds:
 
     ``max_targets`` (K_t) and ``max_neighbours`` (K_r): the observation's slots (swarm.features);
     ``reward``: "team" (eq. 1, shared, the default) or "own" (the share of targets this robot
-    senses); ``coverage_weight``: adds that multiple of eq. 2 (the covered share of the arena);
-    ``threads``: each step splits the worlds over that many of numba's threads (default 1: one
-    loop, which on a machine busy with other work was as fast, python -m bench.learn).
+    senses); ``coverage_weight``: adds that multiple of eq. 2 (the covered share of the arena).
     """
 
     def __init__(self, scenario: Scenario, batch: int = 1, *, max_targets: int | None = None,
-                 max_neighbours: int | None = None, reward: str = "team", coverage_weight: float = 0.0,
-                 threads: int = 1) -> None:
+                 max_neighbours: int | None = None, reward: str = "team", coverage_weight: float = 0.0) -> None:
         if not isinstance(batch, int) or isinstance(batch, bool) or batch < 1:
             raise ConfigError(f"batch must be an integer >= 1, got {batch!r}")
-        most = config.NUMBA_NUM_THREADS
-        if not isinstance(threads, int) or isinstance(threads, bool) or not 1 <= threads <= most:
-            raise ConfigError(f"threads must be an integer in [1, {most}] (numba's threads), got {threads!r}")
-        self.threads = min(threads, batch)
         kt = min(scenario.targets, 4) if max_targets is None else max_targets
         kr = min(scenario.robots - 1, 4) if max_neighbours is None else max_neighbours
         self.scenario = check_learning_scenario(scenario, kt, kr, reward, coverage_weight)
@@ -327,6 +316,7 @@ class BatchedWorlds:
         self.rewards = np.zeros((batch, s.robots))
         self.team = np.zeros(batch)  # eq. 1 of each world's state after the last step
         self.forces = np.zeros((batch, s.robots, 2))
+        self._candidate = np.zeros(batch, dtype=np.int64)  # policy_rows' for one policy
         self.counters = np.zeros((batch, len(COUNTER_NAMES)), dtype=np.int64)
         self._spare_counters = np.zeros_like(self.counters)
         self.tick = 0
@@ -377,7 +367,8 @@ class BatchedWorlds:
     def policy_forces(self, policy: Policy) -> np.ndarray:
         """(B, n, 2): the policy's forces from this tick's observation rows."""
         check_fits(policy, self.observation_size, "policy")
-        _policy(self.obs, policy.sizes, policy.params, policy.activation, self.force_max, self.forces)
+        policy_rows(self.obs, policy.sizes, policy.params[None], self._candidate, policy.activation, self.force_max,
+                    self.forces)
         return self.forces
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
@@ -395,9 +386,6 @@ class BatchedWorlds:
         args = (self._buffers, self._layout, self.tick, self.keys, self.leg_steps, self._cpt, self._npt, self.table,
                 self._mpt, self._dpt, self._fpt, actions, self.reward_mode, self.coverage_weight, self.rewards,
                 self.team, self._spare_counters if done else self.counters, self.obs)
-        if self.threads > 1:
-            _advance_threads(*args, self.threads)
-        else:
-            _advance(*args, 0, self.batch)
+        _advance(*args)
         self.tick += 1
         return self.obs, self.rewards, done

@@ -22,10 +22,9 @@ from typing import Any, NamedTuple
 
 import msgspec
 import numpy as np
-from numba import njit, prange
 
-from learn.batch import BatchedWorlds
-from swarm.policy import Policy, new_policy, parameter_count, policy_force, save_policy
+from learn.batch import BatchedWorlds, policy_rows
+from swarm.policy import Policy, new_policy, parameter_count, save_policy
 from world.config import ConfigError, Scenario, scenario_to_dict
 
 
@@ -64,20 +63,6 @@ def check_train_config(c: TrainConfig) -> TrainConfig:
     return c
 
 
-@njit(cache=True, parallel=True)
-def _candidate_forces(obs, sizes, params, candidate, activation, force_max, out):
-    """World b's forces through candidate[b]'s parameters (params: float[C, count])."""
-    width = 0
-    for k in range(sizes.shape[0]):
-        width = max(width, sizes[k])
-    for b in prange(obs.shape[0]):
-        scratch = np.zeros((2, width))
-        for i in range(obs.shape[1]):
-            fx, fy = policy_force(obs[b, i], sizes, params[candidate[b]], activation, force_max, scratch)
-            out[b, i, 0] = fx
-            out[b, i, 1] = fy
-
-
 def score(worlds: BatchedWorlds, sizes: np.ndarray, activation: int, params: np.ndarray, candidate: np.ndarray,
           trials: np.ndarray) -> np.ndarray:
     """Mean eq. 1 over the mission of each world (B,), world b driven by params[candidate[b]]."""
@@ -86,7 +71,7 @@ def score(worlds: BatchedWorlds, sizes: np.ndarray, activation: int, params: np.
     forces = np.zeros((worlds.batch, worlds.robots, 2))
     done = False
     while not done:
-        _candidate_forces(worlds.obs, sizes, params, candidate, activation, worlds.force_max, forces)
+        policy_rows(worlds.obs, sizes, params, candidate, activation, worlds.force_max, forces)
         _, _, done = worlds.step(forces)
         total += worlds.team
     return total / worlds.steps
