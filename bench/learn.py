@@ -5,11 +5,12 @@ agents' dict of forces; random forces drawn beforehand), beside its floor: the s
 with the engine taken out (the same dicts built from arrays already there), what Python alone
 costs; and (2) the batched API (learn.batch.BatchedWorlds) at B = 1024 worlds, n = m = 6:
 agent-steps per second (robots x worlds x ticks), each step computing eq. 1 (the reward) of
-every world and gathering every robot's observation row, with the forces given and with the
-forces computed by a 16-unit MLP policy in the same loop. Each rate is given per second of
-wall time and per second of this process's CPU time (on a machine shared with other work the
-second is the steadier), each the best of ``--repeat`` runs. Prints a Markdown table; the
-first call of each pays numba's compilation or cache load and is not timed.
+every world and gathering every robot's observation row, with the forces given (the worlds one
+after the other, and on numba's threads) and with the forces computed by a 16-unit MLP policy
+in the same loop. Each rate is given per second of wall time and per second of this process's
+CPU time (on a machine shared with other work the second is the steadier), each the best of
+``--repeat`` runs. Prints a Markdown table; the first call of each pays numba's compilation or
+cache load and is not timed.
 """
 
 from __future__ import annotations
@@ -73,10 +74,10 @@ def parallel_env_rate(steps: int, engine: bool = True) -> tuple[float, float]:
     return _timed(run, steps)
 
 
-def batched_rate(batch: int, steps: int, policy: bool) -> tuple[float, float]:
+def batched_rate(batch: int, steps: int, policy: bool, threads: bool = False) -> tuple[float, float]:
     """Agent-steps/s (wall, CPU) of BatchedWorlds (n = m = 6) with given forces, or a policy's."""
     s = Scenario(duration=float(steps + 1))
-    worlds = BatchedWorlds(s, batch)
+    worlds = BatchedWorlds(s, batch, threads=threads)
     forces = np.random.default_rng(0).uniform(-3, 3, (batch, s.robots, 2))
     sizes = [worlds.observation_size, 16, 2]
     mlp = new_policy(sizes, "tanh", worlds.max_targets, worlds.max_neighbours,
@@ -116,8 +117,10 @@ def main(argv: list[str] | None = None) -> int:
     wall, cpu = parallel_env_rate(args.steps, engine=False)
     print(f"| ParallelEnv's floor: the same step without the engine, env-steps/s | 6 | {wall:,.0f} | {cpu:,.0f} |")
     label = f"batched API, B = {args.batch}, eq. 1 every step"
-    for policy, what in ((False, "forces given"), (True, "forces from a 16-unit MLP")):
-        wall, cpu = batched_rate(args.batch, args.batch_steps, policy)
+    for policy, threads, what in ((False, False, "forces given"),
+                                  (False, True, f"forces given, threads=True ({numba.get_num_threads()})"),
+                                  (True, False, "forces from a 16-unit MLP")):
+        wall, cpu = batched_rate(args.batch, args.batch_steps, policy, threads)
         print(f"| {label}, {what}: agent-steps/s | 6 | {wall / 1e6:.2f} M | {cpu / 1e6:.2f} M |")
     print()
     print(f"load average after: {os.getloadavg()[0]:.2f}")

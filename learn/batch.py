@@ -176,12 +176,17 @@ class _Scratch(NamedTuple):
     work: np.ndarray
 
 
-@njit(cache=True, inline="always")
-def _scratch(n, fp):
-    """What one call's worlds share (allocated once a call, not once a world)."""
+def scratch_arrays(batch: int, n: int, fp: FeatureParams) -> tuple[np.ndarray, ...]:
+    """Every world's scratch (_Scratch's fields, batch first), made once: a step allocates nothing."""
     slots = max(fp.max_targets, fp.max_neighbours, 1)
-    return _Scratch(np.zeros((n, 2)), np.zeros(n, dtype=np.int64), np.zeros(slots, dtype=np.int64),
-                    np.zeros(slots), np.zeros((0, 0), dtype=np.bool_), np.empty((work_rows(n), 6)))
+    return (np.zeros((batch, n, 2)), np.zeros((batch, n), dtype=np.int64), np.zeros((batch, slots), dtype=np.int64),
+            np.zeros((batch, slots)), np.zeros((batch, 0, 0), dtype=np.bool_), np.zeros((batch, work_rows(n), 6)))
+
+
+@njit(cache=True, inline="always")
+def _scratch(scr, b):
+    """World b's scratch rows."""
+    return _Scratch(scr[0][b], scr[1][b], scr[2][b], scr[3][b], scr[4][b], scr[5][b])
 
 
 @njit(cache=True, inline="always")
@@ -224,14 +229,13 @@ def _act_world(st, t, key, npar, dp, sensing_radius, actions, reward_mode, cover
 
 
 @njit(cache=True)
-def _sense_observe(bufs, lay, t, keys, leg_steps, cpt, npt, table, mpt, counters, fpt, obs):
+def _sense_observe(bufs, lay, t, keys, leg_steps, cpt, npt, table, mpt, counters, fpt, scr, obs):
     """sense_tick of tick t in every world, then every robot's row into obs[b, i]."""
     cp, npar, mp, fp = ControlParams(*cpt), NetworkParams(*npt), MemoryParams(*mpt), FeatureParams(*fpt)
     bs = _batch_state(bufs, lay, obs.shape[0])
-    sc = _scratch(obs.shape[1], fp)
     for b in range(obs.shape[0]):
         _sense_observe_world(_world(bs, b), t, keys[b], leg_steps, cp, npar, table, mp, counters[b],
-                             fp, sc, obs[b])
+                             fp, _scratch(scr, b), obs[b])
 
 
 @njit(cache=True)
@@ -267,22 +271,44 @@ def policy_rows(obs, sizes, params, candidate, activation, force_max, out):
 
 
 @njit(cache=True)
-def _advance(bufs, lay, t, keys, leg_steps, cpt, npt, table, mpt, dpt, fpt, actions, reward_mode, coverage_weight,
-             rewards, team, counters, obs):
-    """Tick t's forces from ``actions`` (B, n, 2), move_tick in every world, the rewards of the
-    new state (eq. 1 of the team, TEAM, or the share of the targets robot i senses, OWN; plus
-    coverage_weight x eq. 2), then sense_tick of tick t + 1 and every robot's row into obs: one
-    step of the environment in one compiled call, one world after the other (on numba's
-    threads it was 2x slower: every world's views share the buffers' reference counts)."""
+def _step_world(bs, b, t, keys, leg_steps, cp, npar, table, mp, dp, fp, actions, reward_mode, coverage_weight,
+                rewards, team, counters, scr, obs):
+    """World b's step: tick t's forces from ``actions[b]``, move_tick, the rewards of the new state
+    (eq. 1 of the team, TEAM, or the share of the targets robot i senses, OWN; plus
+    coverage_weight x eq. 2), then sense_tick of tick t + 1 and every robot's row into obs[b]."""
+    st = _world(bs, b)
+    team[b] = _act_world(st, t, keys[b], npar, dp, cp.sensing_radius, actions[b], reward_mode, coverage_weight,
+                         scr[5][b], rewards[b])
+    _sense_observe_world(st, t + 1, keys[b], leg_steps, cp, npar, table, mp, counters[b], fp, _scratch(scr, b),
+                         obs[b])
+
+
+# One step of the environment is one compiled call: every world's _step_world, one after the
+# other or (BatchedWorlds(threads=True)) on numba's threads; each world's numbers are the same
+# either way. Two functions, not one compiled twice: numba's cache tells compiled versions apart
+# by function, not by its options.
+
+
+@njit(cache=True)
+def _advance_serial(bufs, lay, t, keys, leg_steps, cpt, npt, table, mpt, dpt, fpt, actions, reward_mode,
+                    coverage_weight, rewards, team, counters, scr, obs):
     cp, npar, mp = ControlParams(*cpt), NetworkParams(*npt), MemoryParams(*mpt)
     dp, fp = DynamicsParams(*dpt), FeatureParams(*fpt)
     bs = _batch_state(bufs, lay, obs.shape[0])
-    sc = _scratch(obs.shape[1], fp)
     for b in range(obs.shape[0]):
-        st = _world(bs, b)
-        team[b] = _act_world(st, t, keys[b], npar, dp, cp.sensing_radius, actions[b], reward_mode, coverage_weight,
-                             sc.work, rewards[b])
-        _sense_observe_world(st, t + 1, keys[b], leg_steps, cp, npar, table, mp, counters[b], fp, sc, obs[b])
+        _step_world(bs, b, t, keys, leg_steps, cp, npar, table, mp, dp, fp, actions, reward_mode, coverage_weight,
+                    rewards, team, counters, scr, obs)
+
+
+@njit(cache=True, parallel=True)
+def _advance_parallel(bufs, lay, t, keys, leg_steps, cpt, npt, table, mpt, dpt, fpt, actions, reward_mode,
+                      coverage_weight, rewards, team, counters, scr, obs):
+    cp, npar, mp = ControlParams(*cpt), NetworkParams(*npt), MemoryParams(*mpt)
+    dp, fp = DynamicsParams(*dpt), FeatureParams(*fpt)
+    bs = _batch_state(bufs, lay, obs.shape[0])
+    for b in prange(obs.shape[0]):
+        _step_world(bs, b, t, keys, leg_steps, cp, npar, table, mp, dp, fp, actions, reward_mode, coverage_weight,
+                    rewards, team, counters, scr, obs)
 
 
 class BatchedWorlds:
@@ -290,13 +316,19 @@ class BatchedWorlds:
 
     ``max_targets`` (K_t) and ``max_neighbours`` (K_r): the observation's slots (swarm.features);
     ``reward``: "team" (eq. 1, shared, the default) or "own" (the share of targets this robot
-    senses); ``coverage_weight``: adds that multiple of eq. 2 (the covered share of the arena).
+    senses); ``coverage_weight``: adds that multiple of eq. 2 (the covered share of the arena);
+    ``threads``: step the worlds on numba's threads (the same numbers; faster with idle cores,
+    slower when other work holds one: python -m bench.learn).
     """
 
     def __init__(self, scenario: Scenario, batch: int = 1, *, max_targets: int | None = None,
-                 max_neighbours: int | None = None, reward: str = "team", coverage_weight: float = 0.0) -> None:
+                 max_neighbours: int | None = None, reward: str = "team", coverage_weight: float = 0.0,
+                 threads: bool = False) -> None:
         if not isinstance(batch, int) or isinstance(batch, bool) or batch < 1:
             raise ConfigError(f"batch must be an integer >= 1, got {batch!r}")
+        if not isinstance(threads, bool):
+            raise ConfigError(f"threads must be True or False, got {threads!r}")
+        self.threads = threads
         kt = min(scenario.targets, 4) if max_targets is None else max_targets
         kr = min(scenario.robots - 1, 4) if max_neighbours is None else max_neighbours
         self.scenario = check_learning_scenario(scenario, kt, kr, reward, coverage_weight)
@@ -317,6 +349,7 @@ class BatchedWorlds:
         self.team = np.zeros(batch)  # eq. 1 of each world's state after the last step
         self.forces = np.zeros((batch, s.robots, 2))
         self._candidate = np.zeros(batch, dtype=np.int64)  # policy_rows' for one policy
+        self._scratch = scratch_arrays(batch, s.robots, self.fp)
         self.counters = np.zeros((batch, len(COUNTER_NAMES)), dtype=np.int64)
         self._spare_counters = np.zeros_like(self.counters)
         self.tick = 0
@@ -357,7 +390,7 @@ class BatchedWorlds:
 
     def _sense(self, counters: np.ndarray) -> None:
         _sense_observe(self._buffers, self._layout, self.tick, self.keys, self.leg_steps, self._cpt, self._npt,
-                       self.table, self._mpt, counters, self._fpt, self.obs)
+                       self.table, self._mpt, counters, self._fpt, self._scratch, self.obs)
 
     def scripted_forces(self) -> np.ndarray:
         """(B, n, 2): the scenario's strategy's forces at this tick (what run_ideal would apply)."""
@@ -385,7 +418,10 @@ class BatchedWorlds:
         done = self.tick + 1 >= self.steps
         args = (self._buffers, self._layout, self.tick, self.keys, self.leg_steps, self._cpt, self._npt, self.table,
                 self._mpt, self._dpt, self._fpt, actions, self.reward_mode, self.coverage_weight, self.rewards,
-                self.team, self._spare_counters if done else self.counters, self.obs)
-        _advance(*args)
+                self.team, self._spare_counters if done else self.counters, self._scratch, self.obs)
+        if self.threads:
+            _advance_parallel(*args)
+        else:
+            _advance_serial(*args)
         self.tick += 1
         return self.obs, self.rewards, done

@@ -1,11 +1,12 @@
 """The observation row: its slots hold the nearest rows in (squared distance, row) order, as the
-layout documents, whatever the ties."""
+layout documents, whatever the ties; and worlds stepped on numba's threads step the same."""
 
 import numpy as np
 import pytest
 
+from learn.batch import BatchedWorlds
 from swarm.features import NEIGHBOUR_COLUMNS, TARGET_COLUMNS, feature_params, observation_size, robot_features
-from world.config import Scenario
+from world.config import ConfigError, NetworkModel, Scenario
 
 
 def reference_slots(x, y, pos, mask, k):
@@ -45,3 +46,28 @@ def test_slots_are_the_nearest_rows_ties_to_the_lower_row(seed):
         assert rows[slot, 5] == 1.0
     assert (rows[len(want):] == 0).all()
     assert out[-1] == 7 / fp.steps and not np.isnan(out).any()
+
+
+def rollout(env, ticks):
+    env.reset(seed=4)
+    obs, team = [], []
+    for _ in range(ticks):
+        o, _, _ = env.step(env.scripted_forces())
+        obs.append(o.copy())
+        team.append(env.team.copy())
+    return np.array(obs), np.array(team), env.state.robot_pos.copy(), env.counters.copy()
+
+
+def test_worlds_stepped_on_threads_are_the_same_bit_for_bit():
+    s = Scenario(robots=6, targets=5, duration=40, network=NetworkModel(loss=0.3, latency=0.2, jitter=0.4),
+                 memory=2, extrapolate=True)
+    one = rollout(BatchedWorlds(s, 7), 40)
+    threads = rollout(BatchedWorlds(s, 7, threads=True), 40)
+    for a, b in zip(one, threads, strict=True):
+        assert np.array_equal(a, b)
+    assert one[3].sum() > 0
+
+
+def test_bad_threads_is_refused_in_one_line():
+    with pytest.raises(ConfigError, match=r"^threads must be True or False, got 2$"):
+        BatchedWorlds(Scenario(), 2, threads=2)
