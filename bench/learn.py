@@ -5,9 +5,9 @@ agents' dict of forces; random forces drawn beforehand), beside its floor: the s
 with the engine taken out (the same dicts built from arrays already there), what Python alone
 costs; and (2) the batched API (learn.batch.BatchedWorlds) at B = 1024 worlds, n = m = 6:
 agent-steps per second (robots x worlds x ticks), each step computing eq. 1 (the reward) of
-every world and gathering every robot's observation row, with the forces given (the worlds one
-after the other, and on numba's threads) and with the forces computed by a 16-unit MLP policy
-in the same loop. Each rate is given per second of wall time and per second of this process's
+every world and gathering every robot's observation row, with the forces given (the worlds on
+numba's threads, the default at this B, and one after the other) and with the forces computed
+by a 16-unit MLP policy in the same loop. Each rate is given per second of wall time and per second of this process's
 CPU time (on a machine shared with other work the second is the steadier), each the best of
 ``--repeat`` runs. Prints a Markdown table; the first call of each pays numba's compilation or
 cache load and is not timed.
@@ -74,7 +74,7 @@ def parallel_env_rate(steps: int, engine: bool = True) -> tuple[float, float]:
     return _timed(run, steps)
 
 
-def batched_rate(batch: int, steps: int, policy: bool, threads: bool = False) -> tuple[float, float]:
+def batched_rate(batch: int, steps: int, policy: bool, threads: bool | None = None) -> tuple[float, float]:
     """Agent-steps/s (wall, CPU) of BatchedWorlds (n = m = 6) with given forces, or a policy's."""
     s = Scenario(duration=float(steps + 1))
     worlds = BatchedWorlds(s, batch, threads=threads)
@@ -117,9 +117,9 @@ def main(argv: list[str] | None = None) -> int:
     wall, cpu = parallel_env_rate(args.steps, engine=False)
     print(f"| ParallelEnv's floor: the same step without the engine, env-steps/s | 6 | {wall:,.0f} | {cpu:,.0f} |")
     label = f"batched API, B = {args.batch}, eq. 1 every step"
-    for policy, threads, what in ((False, False, "forces given"),
-                                  (False, True, f"forces given, threads=True ({numba.get_num_threads()})"),
-                                  (True, False, "forces from a 16-unit MLP")):
+    for policy, threads, what in ((False, None, f"forces given (on numba's {numba.get_num_threads()} threads)"),
+                                  (False, False, "forces given, threads=False (one loop)"),
+                                  (True, None, "forces from a 16-unit MLP")):
         wall, cpu = batched_rate(args.batch, args.batch_steps, policy, threads)
         print(f"| {label}, {what}: agent-steps/s | 6 | {wall / 1e6:.2f} M | {cpu / 1e6:.2f} M |")
     print()

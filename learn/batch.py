@@ -16,6 +16,7 @@ network model's ``command_loss``), so every robot acts until the mission's last 
 
 from __future__ import annotations
 
+import os
 from typing import NamedTuple
 
 import numpy as np
@@ -43,6 +44,12 @@ from world.network import COUNTER_NAMES, NetworkParams, delay_table, network_par
 
 TEAM, OWN = 0, 1
 REWARDS = {"team": TEAM, "own": OWN}
+
+# numba's OpenMP threads spin while they wait for work; where other processes hold a core, the
+# spinning thread takes the core its partner needs: the threaded step ran at 0.77 M agent-steps/s
+# against 2.25 M with threads that sleep while they wait (load 2.7, 2 cores). OpenMP reads this
+# when it starts (numba's first parallel call, not its import); a value the user set wins.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 
 def check_learning_scenario(s: Scenario, max_targets: int, max_neighbours: int, reward: str,
@@ -284,9 +291,11 @@ def _step_world(bs, b, t, keys, leg_steps, cp, npar, table, mp, dp, fp, actions,
 
 
 # One step of the environment is one compiled call: every world's _step_world, one after the
-# other or (BatchedWorlds(threads=True)) on numba's threads; each world's numbers are the same
-# either way. Two functions, not one compiled twice: numba's cache tells compiled versions apart
-# by function, not by its options.
+# other or on numba's threads (by default from PARALLEL_MIN_BATCH worlds on: for a few, starting
+# the threads costs more than the step); each world's numbers are the same either way. Two
+# functions, not one compiled twice: numba's cache tells compiled versions apart by function,
+# not by its options.
+PARALLEL_MIN_BATCH = 64
 
 
 @njit(cache=True)
@@ -317,18 +326,19 @@ class BatchedWorlds:
     ``max_targets`` (K_t) and ``max_neighbours`` (K_r): the observation's slots (swarm.features);
     ``reward``: "team" (eq. 1, shared, the default) or "own" (the share of targets this robot
     senses); ``coverage_weight``: adds that multiple of eq. 2 (the covered share of the arena);
-    ``threads``: step the worlds on numba's threads (the same numbers; faster with idle cores,
-    slower when other work holds one: python -m bench.learn).
+    ``threads``: step the worlds on numba's threads (the same numbers); None (the default): from
+    PARALLEL_MIN_BATCH worlds on.
     """
 
     def __init__(self, scenario: Scenario, batch: int = 1, *, max_targets: int | None = None,
                  max_neighbours: int | None = None, reward: str = "team", coverage_weight: float = 0.0,
-                 threads: bool = False) -> None:
+                 threads: bool | None = None) -> None:
         if not isinstance(batch, int) or isinstance(batch, bool) or batch < 1:
             raise ConfigError(f"batch must be an integer >= 1, got {batch!r}")
-        if not isinstance(threads, bool):
-            raise ConfigError(f"threads must be True or False, got {threads!r}")
-        self.threads = threads
+        if threads is not None and not isinstance(threads, bool):
+            raise ConfigError(f"threads must be True, False or None (from {PARALLEL_MIN_BATCH} worlds on), "
+                              f"got {threads!r}")
+        self.threads = batch >= PARALLEL_MIN_BATCH if threads is None else threads
         kt = min(scenario.targets, 4) if max_targets is None else max_targets
         kr = min(scenario.robots - 1, 4) if max_neighbours is None else max_neighbours
         self.scenario = check_learning_scenario(scenario, kt, kr, reward, coverage_weight)

@@ -69,5 +69,5 @@ def test_worlds_stepped_on_threads_are_the_same_bit_for_bit():
 
 
 def test_bad_threads_is_refused_in_one_line():
-    with pytest.raises(ConfigError, match=r"^threads must be True or False, got 2$"):
+    with pytest.raises(ConfigError, match=r"^threads must be True, False or None \(from 64 worlds on\), got 2$"):
         BatchedWorlds(Scenario(), 2, threads=2)
