@@ -46,9 +46,9 @@ TEAM, OWN = 0, 1
 REWARDS = {"team": TEAM, "own": OWN}
 
 # numba's OpenMP threads spin while they wait for work; where other processes hold a core, the
-# spinning thread takes the core its partner needs: the threaded step ran at 0.77 M agent-steps/s
-# against 2.25 M with threads that sleep while they wait (load 2.7, 2 cores). OpenMP reads this
-# when it starts (numba's first parallel call, not its import); a value the user set wins.
+# spinning thread takes the core its partner needs (the threaded step at half the speed of one
+# loop: BENCHMARKS.md, "Learning environment"). OpenMP reads this when it starts (numba's first
+# parallel call, not its import); a value the user set wins.
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 
@@ -205,8 +205,8 @@ def _sense_observe_world(st, t, key, leg_steps, cp, npar, table, mp, counters, f
 
 @njit(cache=True, inline="always")
 def _act_world(st, t, key, npar, dp, sensing_radius, actions, reward_mode, coverage_weight, work, rewards) -> float:
-    # The fields into locals once: each access to a field of st in a loop costs a reference
-    # count (measured: 3x the observation's cost when read per robot).
+    # The fields into locals once, not read from st inside the loops (in the observation's
+    # gather, reading them per robot cost 3x).
     force, pos, targets = st.force, st.robot_pos, st.target_pos
     n = pos.shape[0]
     size = dp.arena_size
