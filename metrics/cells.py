@@ -101,8 +101,9 @@ def _neighbourhood(x, y, x0, y0, inv_side, nx, ny):
 
 
 @njit(cache=True, inline="always")
-def _sort_segment(idx, lo, hi):
-    """Insertion sort of idx[lo:hi] (short: the partners of one point)."""
+def sort_segment(idx, lo, hi):
+    """Insertion sort of idx[lo:hi], in place: short, mostly sorted runs (the partners of one
+    point, the neighbours a robot hears); the one copy the cell searches and the local step use."""
     for p in range(lo + 1, hi):
         v = idx[p]
         q = p
@@ -152,7 +153,7 @@ def partners_within(queries, points, grid, r2, strict, after_self):
                 # branch to mispredict on a test that goes either way about half the time
                 idx[used] = j
                 used += ((d2 < r2) | (loose & (d2 == r2))) & (everyone | (j > k))
-        _sort_segment(idx, lo, used)
+        sort_segment(idx, lo, used)
         offsets[k + 1] = used
     return offsets, idx[:used]
 

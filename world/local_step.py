@@ -38,7 +38,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from metrics.cells import build_grid, partners_within
+from metrics.cells import build_grid, partners_within, sort_segment
 from swarm.control import ACMOMMT, LOCAL, control_force
 from swarm.memory import NEVER, estimate, forgets
 from world.inflight import hold_late_lists, release_due_lists
@@ -186,7 +186,7 @@ def _remember(memory, due_offsets, due_from, due_sent, heard_offsets, heard, tic
                 used += 1
             best[j] = tick
             now[j] = True
-        _sort(out_from, lo, used)
+        sort_segment(out_from, lo, used)
         for e in range(lo, used):
             j = out_from[e]
             out_sent[e] = best[j]
@@ -196,18 +196,6 @@ def _remember(memory, due_offsets, due_from, due_sent, heard_offsets, heard, tic
         out_offsets[i + 1] = used
         most = max(most, used - lo)
     return (out_offsets, out_from[:used], out_sent[:used], out_answered[:used]), most
-
-
-@njit(inline="always")
-def _sort(a, lo, hi) -> None:
-    """Insertion sort of a[lo:hi] (short, and mostly sorted runs)."""
-    for p in range(lo + 1, hi):
-        v = a[p]
-        q = p
-        while q > lo and a[q - 1] > v:
-            a[q] = a[q - 1]
-            q -= 1
-        a[q] = v
 
 
 @njit(cache=True)
@@ -319,7 +307,7 @@ def memory_force(i, tick, robot_pos, robot_vel, target_pos, offsets, responder, 
                     marks[l] = -3
                     columns[u] = l
                     u += 1
-        _sort(columns, 0, u)  # ascending columns, as the all-pairs call reads them
+        sort_segment(columns, 0, u)  # ascending columns, as the all-pairs call reads them
     for b in range(u):
         l = columns[b]
         own[b] = marks[l] == -2

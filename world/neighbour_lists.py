@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from metrics.cells import cell_of
+from metrics.cells import cell_of, sort_segment
 from world.network import LOST_REQUESTS, SENT_REQUESTS, SENT_RESPONSES, SOFT, radio_reach, request_fate, response_fate
 
 
@@ -92,13 +92,7 @@ def reach_lists(pos, grid, bad, key, tick, p, table, counters, late, ordered):
                         late_arrival[held] = arrival
                         held += 1
         if ordered:
-            for a in range(lo + 1, used):  # insertion sort: a robot hears few
-                v = heard[a]
-                b = a
-                while b > lo and heard[b - 1] > v:
-                    heard[b] = heard[b - 1]
-                    b -= 1
-                heard[b] = v
+            sort_segment(heard, lo, used)  # a robot hears few
         out[i + 1] = used
         late_out[i + 1] = held
     if p.radio == SOFT:  # every other pair: sent, and lost beyond the reach
