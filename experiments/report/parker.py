@@ -20,8 +20,8 @@ import sys
 from pathlib import Path
 
 from experiments.report.results import SetResults, load_results
-from experiments.report.rules import fmt, paired
-from metrics.stats import mean_ci95
+from experiments.report.rules import EQUIVALENCE, fmt, paired
+from metrics.stats import VERDICTS, equivalence, mean_ci95
 
 PARKER_SET = "parker-baselines"
 SWEEP_FILE = "experiments/parker/parker-baselines.toml"  # as the commands name it
@@ -160,6 +160,7 @@ def _predictive_lines(s: SetResults, p: SetResults | None, ms: list[float], tria
     n = int(s.configs[0].scenario["robots"])
     against_local = {"above": [], "same": [], "below": [], "not comparable": []}
     gain = {"above": [], "same": [], "below": [], "not comparable": []}
+    classes = {"acmommt": dict.fromkeys(VERDICTS, 0), "local": dict.fromkeys(VERDICTS, 0)}
     for m in ms:
         c = p.get("acmommt", targets=m)
         level = fmt(*mean_ci95(c.observation)) if c is not None else "—"
@@ -168,19 +169,25 @@ def _predictive_lines(s: SetResults, p: SetResults | None, ms: list[float], tria
             text, verdict = _difference_cell(s, m, baseline, ours=p)
             tally[verdict].append(f"{m:g}")
             cells.append(f"**{text}**" if verdict == "above" else text)
+            b = s.get(baseline, targets=m)
+            if c is not None and b is not None:
+                k = min(len(c.observation), len(b.observation))
+                classes[baseline][equivalence(c.observation[:k] - b.observation[:k], EQUIVALENCE).verdict] += 1
         lines.append(f"| {m:g} | {_ratio(m, n)} | {level} | " + " | ".join(cells) + " |")
 
-    def where(tally: dict[str, list[str]]) -> str:
-        return "; ".join(f"{word} at m = {', '.join(at)}" for word, at in
-                         (("above", tally["above"]), ("no significant difference", tally["same"]),
-                          ("below", tally["below"])) if at)
+    def where(tally: dict[str, list[str]], baseline: str) -> str:
+        signs = "; ".join(f"{word} at m = {', '.join(at)}" for word, at in
+                          (("above", tally["above"]), ("no significant difference", tally["same"]),
+                           ("below", tally["below"])) if at)
+        counts = ", ".join(f"{verdict} at {classes[baseline][verdict]}" for verdict in VERDICTS)
+        return f"{signs}; at +-{EQUIVALENCE:g} pp (two one-sided tests) {counts} of {len(ms)}"
 
     lines += [
         "",
         "Bold: significantly above 0 (paired 95% CI).",
         "",
-        f"- Predictive tracking against none: {where(gain)}.",
-        f"- With it, A-CMOMMT against **Local**: {where(against_local)} "
+        f"- Predictive tracking against none: {where(gain, 'acmommt')}.",
+        f"- With it, A-CMOMMT against **Local**: {where(against_local, 'local')} "
         f"(without it: above at {len([m for m in ms if _difference_cell(s, m, 'local')[1] == 'above'])} "
         f"of {len(ms)}).",
         "- Why, as we read it: her weights lose to Local (or tie) where targets are few (m <= n) "

@@ -138,5 +138,8 @@ def test_predictive_tracking_is_paired_with_the_same_trials_without_it_and_with_
     assert rows["| 3"][2].split(" ±")[0] == "61.5" and rows["| 12"][2].split(" ±")[0] == "43.0"
     assert rows["| 3"][3:] == ["**0.5 ± 0.0**", "-0.5 ± 0.0 |"]
     assert rows["| 12"][3:] == ["**3.0 ± 0.0**", "**2.0 ± 0.0** |"]
-    assert "- Predictive tracking against none: above at m = 3, 12." in text
-    assert "A-CMOMMT against **Local**: above at m = 12; below at m = 3 (without it: above at 0 of 2)." in text
+    # at the report's +-3 pp: +0.5 and -0.5 are too small to matter, +3.0 is not
+    assert ("- Predictive tracking against none: above at m = 3, 12; at +-3 pp (two one-sided tests) "
+            "equivalent at 1, different at 1, inconclusive at 0 of 2.") in text
+    assert ("A-CMOMMT against **Local**: above at m = 12; below at m = 3; at +-3 pp (two one-sided tests) "
+            "equivalent at 2, different at 0, inconclusive at 0 of 2 (without it: above at 0 of 2).") in text
